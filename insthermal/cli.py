@@ -1,0 +1,187 @@
+"""The ``insthermal`` command.
+
+Contract (stable)::
+
+    insthermal fit RECORD.csv [MORE.csv ...] -o MODEL.json [--method uniform|ols] [--centers N]
+                   [--width W] [--rho R] [--inputs temperature|temperature+rate] [--gyro-unit U]
+    insthermal compensate RECORD.csv -m MODEL.json -o OUT.csv
+    insthermal evaluate RECORD.csv -m MODEL.json [--window-s S] [--json]
+    insthermal demo
+
+Exit status 0 on success, 2 on bad input (with one line on stderr naming the problem).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+
+from insthermal.metrics import drift_stats
+from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
+from insthermal.records import RecordWarning, read_record_csv, write_record_csv
+from insthermal.units import GYRO_UNITS, gyro_unit_factor
+
+
+def _add_read_opts(p):
+    p.add_argument("--gyro-unit", default="deg/h", help=f"unit of gyro columns: {', '.join(GYRO_UNITS)}")
+    p.add_argument("--drop-nan", action="store_true", help="drop rows with missing/NaN/inf values")
+    p.add_argument("--skip-s", type=float, default=None, help="drop the first S seconds of each record")
+    p.add_argument("--until-s", type=float, default=None, help="drop data after S seconds")
+
+
+def _read(path, a):
+    return read_record_csv(path, gyro_unit=a.gyro_unit, drop_nonfinite=a.drop_nan, skip_s=a.skip_s,
+                           until_s=a.until_s)
+
+
+def build_parser():
+    """The argparse parser of the ``insthermal`` command."""
+    p = argparse.ArgumentParser(prog="insthermal", description="FOG temperature compensation (RBF + EKF)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    f = sub.add_parser("fit", help="fit a thermal bias model on one or more records")
+    f.add_argument("records", nargs="+", metavar="RECORD.csv")
+    f.add_argument("-o", "--output", required=True, metavar="MODEL.json")
+    f.add_argument("--method", choices=("uniform", "ols"), default="uniform")
+    f.add_argument("--centers", type=int, default=4, help="centres for --method uniform (paper: 4)")
+    f.add_argument("--width", type=float, default=None, help="Gaussian width, normalised input units")
+    f.add_argument("--rho", type=float, default=0.01, help="OLS tolerance on 1 − Σ err")
+    f.add_argument("--max-centers", type=int, default=30, help="OLS cap on centres")
+    f.add_argument("--inputs", choices=INPUTS, default="temperature")
+    f.add_argument("--affine", action="store_true", help="affine tail: extrapolate linearly")
+    f.add_argument("--extrapolation", choices=("clamp", "network"), default="clamp")
+    f.add_argument("--average-s", type=float, default=1.0, help="block averaging before the fit, s")
+    f.add_argument("--robust", choices=("none", "huber"), default="none", help="robust (IRLS) loss")
+    f.add_argument("--median-window", type=int, default=0, help="odd median pre-filter length (0 = off)")
+    _add_read_opts(f)
+
+    c = sub.add_parser("compensate", help="write a compensated copy of a record")
+    c.add_argument("record", metavar="RECORD.csv")
+    c.add_argument("-m", "--model", required=True, metavar="MODEL.json")
+    c.add_argument("-o", "--output", required=True, metavar="OUT.csv")
+    _add_read_opts(c)
+
+    e = sub.add_parser("evaluate", help="drift before/after compensation on a record")
+    e.add_argument("record", metavar="RECORD.csv")
+    e.add_argument("-m", "--model", required=True, metavar="MODEL.json")
+    e.add_argument("--window-s", type=float, default=60.0, help="averaging window of the drift figures, s")
+    e.add_argument("--json", action="store_true", help="machine-readable output")
+    _add_read_opts(e)
+
+    d = sub.add_parser("demo", help="the main job: paper reproduction on synthetic warm-up runs")
+    d.add_argument("--seed", type=int, default=1)
+    return p
+
+
+def _cmd_fit(a):
+    recs = [_read(p, a) for p in a.records]
+    m = ThermalBiasModel(method=a.method, n_centers=a.centers, width=a.width, rho=a.rho,
+                         max_centers=a.max_centers, inputs=a.inputs, affine=a.affine,
+                         average_s=a.average_s, extrapolation=a.extrapolation,
+                         robust=None if a.robust == "none" else a.robust, median_window=a.median_window)
+    m.fit(recs)
+    m.save(a.output)
+    ncent = [n.centers_.shape[0] for n in m.nets_]
+    print(f"fitted {len(recs)} record(s), {m.provenance_['averaged_samples']} averaged samples; "
+          f"temperature range {m.x_lo_[0]:.2f}–{m.x_hi_[0]:.2f} °C")
+    for i, ax in enumerate("xyz"):
+        extra = f", {m.downweighted_[i]} down-weighted" if m.robust else ""
+        print(f"  {ax}: {ncent[i]} centres, train NMSE {m.train_nmse_[i]:.2e}{extra}")
+    print(f"wrote {a.output}")
+    return 0
+
+
+def _predict(m, r):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ExtrapolationWarning)
+        bias, flags = m.predict(r.temp_c, r.t_s, return_extrapolated=True)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    return bias, flags
+
+
+def _cmd_compensate(a):
+    m = ThermalBiasModel.load(a.model)
+    r = _read(a.record, a)
+    bias, flags = _predict(m, r)
+    write_record_csv(a.output, r, gyro=r.gyro - bias,
+                     added={"bias_x": bias[:, 0], "bias_y": bias[:, 1], "bias_z": bias[:, 2],
+                            "extrapolated": flags.astype(int)})
+    print(f"wrote {a.output}: {len(r)} rows, {int(flags.sum())} extrapolated")
+    return 0
+
+
+def evaluate_record(m, r, window_s=60.0):
+    """Evaluation report (dict, deg/h) of model ``m`` on record ``r``."""
+    bias, flags = _predict(m, r)
+    before = drift_stats(r.t_s, r.gyro, window_s)
+    after = drift_stats(r.t_s, r.gyro - bias, window_s)
+    k = gyro_unit_factor("deg/h")
+    axes = {}
+    for i, ax in enumerate("xyz"):
+        axes[ax] = {
+            "compensated": bool(m.enabled_[i]),
+            "drift_std_before_dph": float(before["std"][i] / k),
+            "drift_std_after_dph": float(after["std"][i] / k),
+            "drift_p2p_before_dph": float(before["p2p"][i] / k),
+            "drift_p2p_after_dph": float(after["p2p"][i] / k),
+            "reduction": float(before["std"][i] / after["std"][i]) if after["std"][i] > 0 else float("inf"),
+        }
+    return {
+        "record": r.name,
+        "window_s": window_s,
+        "samples": len(r),
+        "temperature_c": [float(r.temp_c.min()), float(r.temp_c.max())],
+        "calibrated_range_c": [float(m.x_lo_[0]), float(m.x_hi_[0])],
+        "extrapolated_samples": int(flags.sum()),
+        "extrapolated_fraction": float(flags.mean()),
+        "axes": axes,
+    }
+
+
+def _cmd_evaluate(a):
+    m = ThermalBiasModel.load(a.model)
+    r = _read(a.record, a)
+    rep = evaluate_record(m, r, a.window_s)
+    if a.json:
+        print(json.dumps(rep, indent=1))
+        return 0
+    print(f"{r.name}: {len(r)} samples, temperature {rep['temperature_c'][0]:.2f}–{rep['temperature_c'][1]:.2f} °C "
+          f"(calibrated {rep['calibrated_range_c'][0]:.2f}–{rep['calibrated_range_c'][1]:.2f} °C)")
+    print(f"extrapolated: {rep['extrapolated_samples']} samples ({100 * rep['extrapolated_fraction']:.1f} %)")
+    print(f"drift of {a.window_s:g} s averages [deg/h]")
+    print(f"{'axis':<5}{'std before':>12}{'std after':>11}{'p2p before':>12}{'p2p after':>11}{'reduction':>11}")
+    for ax, v in rep["axes"].items():
+        note = "" if v["compensated"] else "  (not compensated: model selection)"
+        print(f"{ax:<5}{v['drift_std_before_dph']:>12.4f}{v['drift_std_after_dph']:>11.4f}"
+              f"{v['drift_p2p_before_dph']:>12.4f}{v['drift_p2p_after_dph']:>11.4f}{v['reduction']:>10.1f}×{note}")
+    return 0
+
+
+def _cmd_demo(a):
+    # sim is the simulated world shipped beside insthermal; only the demo reaches into it
+    from sim.paper import format_paper_table, reproduce_paper
+
+    res = reproduce_paper(seed=a.seed)
+    print(format_paper_table(res))
+    return 0
+
+
+def main(argv=None):
+    """Entry point of the ``insthermal`` console script."""
+    a = build_parser().parse_args(argv)
+    cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate, "demo": _cmd_demo}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("always", RecordWarning)
+            warnings.showwarning = lambda m, *args, **kw: print(f"warning: {m}", file=sys.stderr)
+            return cmds[a.cmd](a)
+    except (ValueError, OSError, RuntimeError) as e:
+        print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,141 @@
+"""Figures of merit: normalised MSE, drift before/after, Allan deviation, error statistics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "normalised_mse",
+    "window_average",
+    "drift_stats",
+    "drift_reduction",
+    "allan_deviation",
+    "error_stats",
+]
+
+
+def normalised_mse(y_true_n, y_pred_n):
+    """Mean squared error of targets already in normalised units (paper's training criterion).
+
+    Parameters
+    ----------
+    y_true_n, y_pred_n : ndarray, shape (N,) or (N, k)
+
+    Returns
+    -------
+    float or ndarray, shape (k,)
+    """
+    a = np.asarray(y_true_n, dtype=float)
+    b = np.asarray(y_pred_n, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError(f"`y_pred_n` must have shape {a.shape}, got {b.shape}")
+    return np.mean((a - b) ** 2, axis=0)
+
+
+def window_average(t_s, x, window_s):
+    """Averages of ``x`` over consecutive windows of ``window_s`` (incomplete last window dropped).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+    x : ndarray, shape (N,) or (N, k)
+    window_s : float
+
+    Returns
+    -------
+    ndarray, shape (K,) or (K, k)
+    """
+    t = np.asarray(t_s, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if x.shape[0] != t.size:
+        raise ValueError(f"`x` must have {t.size} rows, got {x.shape[0]}")
+    if not (np.isfinite(window_s) and window_s > 0):
+        raise ValueError(f"`window_s` must be positive, got {window_s!r}")
+    k = np.floor((t - t[0]) / window_s + 1e-9).astype(np.int64)
+    n_full = int(np.floor((t[-1] - t[0]) / window_s + 1e-9))
+    if n_full < 2:
+        raise ValueError(
+            f"record of {t[-1] - t[0]:.1f} s holds fewer than 2 full windows of {window_s} s"
+        )
+    keep = k < n_full
+    cnt = np.bincount(k[keep], minlength=n_full).astype(float)
+    x2 = x.reshape(x.shape[0], -1)[keep]
+    out = np.column_stack(
+        [np.bincount(k[keep], weights=x2[:, j], minlength=n_full) / cnt for j in range(x2.shape[1])]
+    )
+    out = out[cnt > 0]
+    return out[:, 0] if x.ndim == 1 else out
+
+
+def drift_stats(t_s, gyro, window_s=60.0):
+    """Standard deviation and peak-to-peak of the window-averaged gyro, per axis.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+    gyro : ndarray, shape (N, 3)
+        rad/s (any consistent unit).
+    window_s : float
+
+    Returns
+    -------
+    dict with ``std`` and ``p2p``, each ndarray (3,), in the unit of ``gyro``.
+    """
+    w = window_average(t_s, gyro, window_s)
+    return {"std": np.std(w, axis=0), "p2p": np.ptp(w, axis=0)}
+
+
+def drift_reduction(t_s, before, after, window_s=60.0):
+    """Ratio std(before)/std(after) of the window-averaged drift, per axis, shape (3,)."""
+    b = drift_stats(t_s, before, window_s)["std"]
+    a = drift_stats(t_s, after, window_s)["std"]
+    with np.errstate(divide="ignore"):
+        return np.where(a > 0, b / a, np.inf)
+
+
+def allan_deviation(x, rate_hz, taus="octave"):
+    """Overlapping Allan deviation of a rate signal (allantools ``oadev``).
+
+    Parameters
+    ----------
+    x : ndarray, shape (N,)
+        Rate samples (e.g. rad/s).
+    rate_hz : float
+        Sample rate.
+    taus : str or ndarray
+        allantools tau specification.
+
+    Returns
+    -------
+    tau_s : ndarray, shape (K,)
+    adev : ndarray, shape (K,)
+        Same unit as ``x``.
+    """
+    import allantools
+
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or not np.all(np.isfinite(x)):
+        raise ValueError("`x` must be a finite 1-D array")
+    if not rate_hz > 0:
+        raise ValueError(f"`rate_hz` must be positive, got {rate_hz!r}")
+    tau, adev, _, _ = allantools.oadev(x, rate=rate_hz, data_type="freq", taus=taus)
+    return np.asarray(tau), np.asarray(adev)
+
+
+def error_stats(err):
+    """RMS, max |·| and final value per column of an error series.
+
+    Parameters
+    ----------
+    err : ndarray, shape (N,) or (N, k)
+
+    Returns
+    -------
+    dict with ``rms``, ``max``, ``final`` (floats or (k,) arrays).
+    """
+    e = np.asarray(err, dtype=float)
+    return {
+        "rms": np.sqrt(np.mean(e**2, axis=0)),
+        "max": np.max(np.abs(e), axis=0),
+        "final": e[-1],
+    }

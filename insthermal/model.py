@@ -1,0 +1,438 @@
+"""ThermalBiasModel: one RBF network per gyro axis from temperature (and its rate) to bias.
+
+Paper method (Yang, Xu & Xu 2010): average the 100 Hz gyro to the 1 Hz temperature,
+normalise input and target to [−1, 1], fit a 1-input, 4-centre Gaussian RBF network
+per axis, compensate ``W = ω − f(T)``.
+
+What the target is: a static record measures earth rate as well as bias, and
+compensation must not remove earth rate. With ``reference_rate`` (rad/s per axis,
+e.g. :func:`insthermal.earth`-based earth-rate projection) the target is
+``ω − reference``; by default it is the drift relative to each run's own level,
+and the constant part is left to the EKF. Runs are fitted together with one
+offset per run (turn-on bias differs between runs, the thermal shape repeats).
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import warnings
+
+import numpy as np
+
+from insthermal.rbf import RBFNetwork
+from insthermal.records import ThermalRecord, block_average, temperature_rate
+
+__all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS"]
+
+FORMAT_VERSION = 1
+INPUTS = ("temperature", "temperature+rate")
+_KIND = "insthermal.ThermalBiasModel"
+
+
+class ExtrapolationWarning(UserWarning):
+    """Prediction asked for inputs outside the calibrated range."""
+
+
+def _huber_weights(r, k=1.345):
+    s = 1.4826 * np.median(np.abs(r - np.median(r)))
+    if s == 0:
+        return np.ones_like(r)
+    a = np.abs(r) / (k * s)
+    return np.where(a <= 1, 1.0, 1.0 / np.maximum(a, 1e-300))
+
+
+class ThermalBiasModel:
+    """Per-axis RBF model of the thermal gyro bias.
+
+    Parameters
+    ----------
+    method : {'uniform', 'ols'}
+        Centre placement (:class:`insthermal.rbf.RBFNetwork`). Paper: 'uniform'.
+    n_centers : int
+        Centres for 'uniform' (paper: 4).
+    width : float, optional
+        Gaussian width in normalised input units (default: centre spacing).
+    rho : float
+        OLS stop tolerance.
+    max_centers : int
+        OLS cap.
+    inputs : {'temperature', 'temperature+rate'}
+        Network inputs; the rate is the smoothed dT/dt (°C/s).
+    affine : bool
+        Affine tail so the model extrapolates linearly (not in the paper).
+    average_s : float
+        Block averaging before the fit, s (paper: 1 s).
+    rate_window_s : float
+        Window of the temperature-rate smoother, s.
+    extrapolation : {'clamp', 'network'}
+        Outside the calibrated range: hold the inputs at the range edge, or evaluate
+        the network as it is (decays to w0 without the affine tail). Both warn.
+    robust : {None, 'huber'}
+        Huber IRLS weights in the fit (spikes, handling).
+    median_window : int
+        Odd length of a median pre-filter on the averaged gyro (0 = none).
+
+    Attributes
+    ----------
+    nets_ : list of RBFNetwork, length 3
+    enabled_ : ndarray of bool, shape (3,)
+        Axes that are compensated (model selection may switch one off).
+    x_lo_, x_hi_ : ndarray, shape (d,)
+        Calibrated input range (°C, and °C/s for the rate).
+    y_mid_, y_half_ : ndarray, shape (3,)
+        Target normalisation, rad/s.
+    train_nmse_ : ndarray, shape (3,)
+        Normalised training MSE (targets scaled to [−1, 1]; paper: < 1e-3).
+    downweighted_ : ndarray of int, shape (3,)
+        Samples given weight < 1 by the robust fit.
+    provenance_ : dict
+    """
+
+    def __init__(self, method="uniform", n_centers=4, width=None, rho=0.01, max_centers=30,
+                 inputs="temperature", affine=False, average_s=1.0, rate_window_s=120.0,
+                 extrapolation="clamp", robust=None, median_window=0):
+        self.method = method
+        self.n_centers = n_centers
+        self.width = width
+        self.rho = rho
+        self.max_centers = max_centers
+        self.inputs = inputs
+        self.affine = affine
+        self.average_s = average_s
+        self.rate_window_s = rate_window_s
+        self.extrapolation = extrapolation
+        self.robust = robust
+        self.median_window = median_window
+
+    # ------------------------------------------------------------------ params
+    def get_params(self):
+        """Constructor parameters as a dict."""
+        keys = ("method", "n_centers", "width", "rho", "max_centers", "inputs", "affine", "average_s",
+                "rate_window_s", "extrapolation", "robust", "median_window")
+        return {k: getattr(self, k) for k in keys}
+
+    def _check_params(self):
+        if self.inputs not in INPUTS:
+            raise ValueError(f"`inputs` must be one of {INPUTS}, got {self.inputs!r}")
+        if self.extrapolation not in ("clamp", "network"):
+            raise ValueError(f"`extrapolation` must be 'clamp' or 'network', got {self.extrapolation!r}")
+        if self.robust not in (None, "huber"):
+            raise ValueError(f"`robust` must be None or 'huber', got {self.robust!r}")
+        if not (np.isfinite(self.average_s) and self.average_s > 0):
+            raise ValueError(f"`average_s` must be positive, got {self.average_s!r}")
+        if int(self.median_window) != self.median_window or self.median_window < 0 or (
+                self.median_window and self.median_window % 2 == 0):
+            raise ValueError(f"`median_window` must be 0 or an odd positive integer, got {self.median_window!r}")
+
+    @property
+    def uses_rate(self):
+        """True when dT/dt is a network input."""
+        return self.inputs == "temperature+rate"
+
+    # ---------------------------------------------------------------- features
+    def features(self, temp_c, t_s=None, temp_rate_cps=None):
+        """Raw (un-normalised) inputs, shape (N, d): temperature °C and, if used, dT/dt °C/s.
+
+        Parameters
+        ----------
+        temp_c : array_like, shape (N,)
+        t_s : array_like, shape (N,), optional
+            Needed to compute the rate when ``temp_rate_cps`` is not given.
+        temp_rate_cps : array_like, shape (N,), optional
+            Temperature rate, °C/s.
+        """
+        T = np.asarray(temp_c, dtype=float)
+        if T.ndim != 1:
+            raise ValueError(f"`temp_c` must have shape (N,), got {T.shape}")
+        if not np.all(np.isfinite(T)):
+            raise ValueError(f"`temp_c` contains {int((~np.isfinite(T)).sum())} non-finite values")
+        if not self.uses_rate:
+            return T[:, None]
+        if temp_rate_cps is None:
+            if t_s is None:
+                raise ValueError("this model uses the temperature rate: pass `t_s` or `temp_rate_cps`")
+            t = np.asarray(t_s, dtype=float)
+            if t.shape != T.shape:
+                raise ValueError(f"`t_s` must have shape {T.shape}, got {t.shape}")
+            if np.any(np.diff(t) <= 0):
+                raise ValueError("`t_s` must be strictly increasing")
+            r = temperature_rate(t, T, self.rate_window_s)
+        else:
+            r = np.asarray(temp_rate_cps, dtype=float)
+            if r.shape != T.shape or not np.all(np.isfinite(r)):
+                raise ValueError(f"`temp_rate_cps` must be finite with shape {T.shape}")
+        return np.column_stack([T, r])
+
+    def training_data(self, record):
+        """Averaged inputs and gyro of one record: (features (K, d), gyro (K, 3) rad/s, t_s (K,))."""
+        t, T, g = block_average(record.t_s, record.temp_c, record.gyro, self.average_s)
+        if self.median_window:
+            from scipy.ndimage import median_filter
+
+            g = median_filter(g, size=(int(self.median_window), 1), mode="nearest")
+        # the rate is taken from the full-rate temperature, then averaged like the gyro
+        if self.uses_rate:
+            r_full = temperature_rate(record.t_s, record.temp_c, self.rate_window_s)
+            _, r, _ = block_average(record.t_s, r_full, record.gyro, self.average_s)
+            X = np.column_stack([T, r])
+        else:
+            X = T[:, None]
+        return X, g, t
+
+    # --------------------------------------------------------------------- fit
+    def fit(self, records, reference_rate=None):
+        """Fit the three axis networks.
+
+        Parameters
+        ----------
+        records : ThermalRecord or sequence of ThermalRecord
+            Separate runs, fitted together (one offset per run; no averaging across runs).
+        reference_rate : array_like, shape (3,) or (R, 3), optional
+            Known true rate per axis (rad/s) to subtract, e.g. the earth-rate
+            projection; per record if 2-D. Default: drift relative to each run's level.
+
+        Returns
+        -------
+        self
+        """
+        self._check_params()
+        if isinstance(records, ThermalRecord):
+            records = [records]
+        records = list(records)
+        if not records or not all(isinstance(r, ThermalRecord) for r in records):
+            raise ValueError("`records` must be a ThermalRecord or a non-empty sequence of them")
+        ref = None
+        if reference_rate is not None:
+            ref = np.asarray(reference_rate, dtype=float)
+            if ref.shape == (3,):
+                ref = np.tile(ref, (len(records), 1))
+            if ref.shape != (len(records), 3) or not np.all(np.isfinite(ref)):
+                raise ValueError(f"`reference_rate` must be finite, shape (3,) or ({len(records)}, 3), got "
+                                 f"{np.shape(reference_rate)}")
+        Xs, Ys, G = [], [], []
+        for i, rec in enumerate(records):
+            X, g, _ = self.training_data(rec)
+            if ref is not None:
+                g = g - ref[i]
+            Xs.append(X)
+            Ys.append(g)
+            G.append(np.full(X.shape[0], i))
+        X, Y, groups = np.vstack(Xs), np.vstack(Ys), np.concatenate(G)
+        need = max(int(self.n_centers) if self.method == "uniform" else 1, 1) + len(records)
+        if X.shape[0] < need:
+            raise ValueError(
+                f"{X.shape[0]} averaged samples (average_s={self.average_s} s) are fewer than the "
+                f"{need} parameters to fit ({self.n_centers} centres + {len(records)} run offset(s))"
+            )
+        lo, hi = X.min(axis=0), X.max(axis=0)
+        # the calibrated temperature range is what the sensor showed, not only its 1 s averages
+        lo[0] = min(lo[0], min(float(r.temp_c.min()) for r in records))
+        hi[0] = max(hi[0], max(float(r.temp_c.max()) for r in records))
+        if hi[0] - lo[0] < 1e-3:
+            raise ValueError(
+                f"temperature is constant ({lo[0]:.3f} °C) over the training data: nothing to fit"
+            )
+        if self.uses_rate and hi[1] - lo[1] <= 0:
+            raise ValueError("temperature rate is constant over the training data: use inputs='temperature'")
+        self.x_lo_, self.x_hi_ = lo, hi
+        ymin, ymax = Y.min(axis=0), Y.max(axis=0)
+        self.y_mid_ = (ymax + ymin) / 2
+        self.y_half_ = np.where(ymax > ymin, (ymax - ymin) / 2, 1.0)
+        Xn = self._normalise_x(X, clamp=False)
+        Yn = (Y - self.y_mid_) / self.y_half_
+        self.nets_, self.train_nmse_, self.downweighted_ = [], np.zeros(3), np.zeros(3, dtype=int)
+        # the three axes share their inputs: compute the OLS candidate activations once
+        cands = self._new_net().candidate_design(Xn) if self.method == "ols" else None
+        for ax in range(3):
+            net = self._new_net()
+            w = None
+            net.fit(Xn, Yn[:, ax], groups=groups, candidates=cands)
+            if self.robust == "huber":
+                for _ in range(20):
+                    r = Yn[:, ax] - net.predict(Xn, groups=groups)
+                    w_new = _huber_weights(r)
+                    if w is not None and np.max(np.abs(w_new - w)) < 1e-4:
+                        break
+                    w = w_new
+                    net.fit(Xn, Yn[:, ax], groups=groups, sample_weight=w, candidates=cands)
+                self.downweighted_[ax] = int(np.sum(w < 1.0)) if w is not None else 0
+            res = Yn[:, ax] - net.predict(Xn, groups=groups)
+            self.train_nmse_[ax] = float(np.mean(res**2 if w is None else res[w >= 1.0] ** 2))
+            if reference_rate is None:
+                # drift relative to the run level: the prediction has zero mean over the training data
+                net.bias_ -= float(np.mean(net.predict(Xn)))
+                net.bias_ -= self.y_mid_[ax] / self.y_half_[ax]
+            self.nets_.append(net)
+        self.enabled_ = np.ones(3, dtype=bool)
+        self.reference_ = "given" if ref is not None else "run-mean"
+        self.provenance_ = {
+            "created_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+            "records": [
+                {"name": r.name, "samples": len(r), "t0_s": float(r.t_s[0]), "t1_s": float(r.t_s[-1]),
+                 "temp_min_c": float(r.temp_c.min()), "temp_max_c": float(r.temp_c.max())}
+                for r in records
+            ],
+            "averaged_samples": int(X.shape[0]),
+            "reference": self.reference_,
+            "reference_rate_rps": None if ref is None else ref.tolist(),
+        }
+        return self
+
+    def _new_net(self):
+        return RBFNetwork(method=self.method, n_centers=self.n_centers, width=self.width, rho=self.rho,
+                          max_centers=self.max_centers, affine=self.affine)
+
+    def _check_fitted(self):
+        if not hasattr(self, "nets_"):
+            raise RuntimeError("this ThermalBiasModel is not fitted yet: call fit() or load()")
+
+    def _normalise_x(self, X, clamp):
+        span = np.where(self.x_hi_ > self.x_lo_, self.x_hi_ - self.x_lo_, 1.0)
+        Xn = 2.0 * (X - self.x_lo_) / span - 1.0
+        return np.clip(Xn, -1.0, 1.0) if clamp else Xn
+
+    # ----------------------------------------------------------------- predict
+    def extrapolated(self, temp_c, t_s=None, temp_rate_cps=None):
+        """Boolean flags (N,): inputs outside the calibrated range."""
+        self._check_fitted()
+        X = self.features(temp_c, t_s, temp_rate_cps)
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
+        return np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
+
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False):
+        """Predicted thermal gyro bias.
+
+        Parameters
+        ----------
+        temp_c : array_like, shape (N,)
+            Temperature, °C.
+        t_s : array_like, shape (N,), optional
+            Time, s (for the rate input).
+        temp_rate_cps : array_like, shape (N,), optional
+            Temperature rate, °C/s (instead of ``t_s``).
+        return_extrapolated : bool
+            Also return the (N,) flags of samples outside the calibrated range.
+
+        Returns
+        -------
+        bias : ndarray, shape (N, 3)
+            rad/s. Axes switched off by model selection predict 0.
+        extrapolated : ndarray of bool, shape (N,), optional
+
+        Warns
+        -----
+        ExtrapolationWarning
+            If any input is outside the calibrated range.
+        """
+        self._check_fitted()
+        X = self.features(temp_c, t_s, temp_rate_cps)
+        tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
+        flags = np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
+        if flags.any():
+            lo, hi = float(X[:, 0].min()), float(X[:, 0].max())
+            warnings.warn(
+                f"{int(flags.sum())} of {flags.size} samples outside the calibrated range "
+                f"(temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given {lo:.2f}–{hi:.2f} °C); "
+                f"extrapolation='{self.extrapolation}'",
+                ExtrapolationWarning,
+                stacklevel=2,
+            )
+        Xn = self._normalise_x(X, clamp=self.extrapolation == "clamp")
+        out = np.zeros((X.shape[0], 3))
+        for ax in range(3):
+            if self.enabled_[ax]:
+                out[:, ax] = (self.nets_[ax].predict(Xn) * self.y_half_[ax]) + self.y_mid_[ax]
+        return (out, flags) if return_extrapolated else out
+
+    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
+        """Compensated gyro ``W = ω − f(T)`` (paper), shape (N, 3), same unit as the model (rad/s)."""
+        g = np.asarray(gyro, dtype=float)
+        n = np.shape(temp_c)[0] if np.ndim(temp_c) == 1 else None
+        if g.shape != (n, 3):
+            raise ValueError(f"`gyro` must have shape ({n}, 3) matching `temp_c`, got {g.shape}")
+        return g - self.predict(temp_c, t_s, temp_rate_cps)
+
+    # --------------------------------------------------------------------- I/O
+    def to_dict(self):
+        """JSON-ready dict with every number needed to predict and the fit's provenance."""
+        self._check_fitted()
+        return {
+            "format_version": FORMAT_VERSION,
+            "kind": _KIND,
+            "units": {"temperature": "degC", "temperature_rate": "degC/s", "bias": "rad/s"},
+            "params": self.get_params(),
+            "normalisation": {
+                "x_lo": self.x_lo_.tolist(), "x_hi": self.x_hi_.tolist(),
+                "y_mid": self.y_mid_.tolist(), "y_half": self.y_half_.tolist(),
+            },
+            "valid_range": {"temperature_c": [float(self.x_lo_[0]), float(self.x_hi_[0])],
+                            **({"temperature_rate_cps": [float(self.x_lo_[1]), float(self.x_hi_[1])]}
+                               if self.uses_rate else {})},
+            "axes": [{"axis": a, "enabled": bool(self.enabled_[a]), "network": self.nets_[a].to_dict()}
+                     for a in range(3)],
+            "metrics": {"train_nmse": self.train_nmse_.tolist(), "downweighted": self.downweighted_.tolist()},
+            "selection": getattr(self, "selection_", None),
+            "provenance": self.provenance_,
+        }
+
+    def save(self, path):
+        """Write the model as versioned JSON (floats round-trip exactly)."""
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, d, where="model"):
+        """Rebuild a fitted model from :meth:`to_dict` output, validating every field."""
+        if not isinstance(d, dict):
+            raise ValueError(f"{where}: expected a JSON object at top level")
+        if d.get("kind") != _KIND:
+            raise ValueError(f"{where}: not an insthermal model file (kind={d.get('kind')!r})")
+        v = d.get("format_version")
+        if v != FORMAT_VERSION:
+            raise ValueError(f"{where}: unsupported format_version {v!r} (this insthermal reads {FORMAT_VERSION})")
+        try:
+            m = cls(**d["params"])
+            m._check_params()
+            nz = d["normalisation"]
+            d_in = 2 if m.uses_rate else 1
+            m.x_lo_ = np.asarray(nz["x_lo"], dtype=float)
+            m.x_hi_ = np.asarray(nz["x_hi"], dtype=float)
+            m.y_mid_ = np.asarray(nz["y_mid"], dtype=float)
+            m.y_half_ = np.asarray(nz["y_half"], dtype=float)
+            axes = d["axes"]
+            metrics = d.get("metrics", {})
+        except (KeyError, TypeError) as e:
+            raise ValueError(f"{where}: missing or malformed field ({e})") from None
+        if m.x_lo_.shape != (d_in,) or m.x_hi_.shape != (d_in,) or m.y_mid_.shape != (3,) or m.y_half_.shape != (3,):
+            raise ValueError(f"{where}: normalisation arrays have wrong shapes")
+        if not all(np.all(np.isfinite(a)) for a in (m.x_lo_, m.x_hi_, m.y_mid_, m.y_half_)) or np.any(m.y_half_ <= 0):
+            raise ValueError(f"{where}: normalisation contains non-finite or non-positive values")
+        if not isinstance(axes, list) or len(axes) != 3:
+            raise ValueError(f"{where}: `axes` must list 3 axes")
+        m.nets_ = []
+        for i, a in enumerate(axes):
+            net = RBFNetwork.from_dict(a.get("network", {}), where=f"{where}: axis {i}")
+            if net.n_inputs_ != d_in:
+                raise ValueError(f"{where}: axis {i} network has {net.n_inputs_} inputs, expected {d_in}")
+            m.nets_.append(net)
+        m.enabled_ = np.array([bool(a.get("enabled", True)) for a in axes])
+        m.train_nmse_ = np.asarray(metrics.get("train_nmse", [math.nan] * 3), dtype=float)
+        m.downweighted_ = np.asarray(metrics.get("downweighted", [0, 0, 0]), dtype=int)
+        m.selection_ = d.get("selection")
+        m.provenance_ = d.get("provenance", {})
+        m.reference_ = m.provenance_.get("reference", "run-mean")
+        return m
+
+    @classmethod
+    def load(cls, path):
+        """Read a model JSON written by :meth:`save` (never a pickle)."""
+        try:
+            with open(path, encoding="utf-8") as fh:
+                d = json.load(fh)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"model file {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"model file {path}: not a text JSON file") from None
+        return cls.from_dict(d, where=f"model file {path}")

@@ -1,0 +1,80 @@
+"""Unit constants and the only place where unit strings are parsed.
+
+Everything inside the package is SI (rad, rad/s, m/s², s, K differences expressed
+as °C offsets). Conversions happen at the edges with the constants below.
+"""
+
+from __future__ import annotations
+
+import math
+
+DEG = math.pi / 180.0
+"""One degree in radians."""
+ARCMIN = DEG / 60.0
+ARCSEC = DEG / 3600.0
+DPH_TO_RPS = DEG / 3600.0
+"""deg/h → rad/s."""
+DPS_TO_RPS = DEG
+"""deg/s → rad/s."""
+G0 = 9.80665
+"""Standard gravity, m/s² (for µg / mg conversions only; navigation uses normal gravity)."""
+UG_TO_MPS2 = 1e-6 * G0
+MG_TO_MPS2 = 1e-3 * G0
+ARW_DPSH_TO_RPSS = DEG / 60.0
+"""Angle random walk deg/√h → rad/√s (deg/√h = deg/60/√s)."""
+VRW_MPSSH_TO_MPSS = 1.0 / 60.0
+"""Velocity random walk m/s/√h → m/s/√s."""
+
+# Gyro rate units accepted at the edges (CSV, CLI): factor to rad/s.
+_GYRO_UNITS = {
+    "deg/h": DPH_TO_RPS,
+    "dph": DPH_TO_RPS,
+    "deg/s": DPS_TO_RPS,
+    "dps": DPS_TO_RPS,
+    "mdeg/s": 1e-3 * DPS_TO_RPS,
+    "rad/s": 1.0,
+    "mrad/s": 1e-3,
+}
+
+GYRO_UNITS = ("deg/h", "deg/s", "mdeg/s", "rad/s", "mrad/s")
+"""Canonical gyro unit names (aliases 'dph', 'dps' are accepted too)."""
+
+
+def gyro_unit_factor(unit: str, name: str = "gyro_unit") -> float:
+    """Factor converting a gyro rate in ``unit`` to rad/s.
+
+    Parameters
+    ----------
+    unit : str
+        One of ``deg/h``, ``deg/s``, ``mdeg/s``, ``rad/s``, ``mrad/s`` (case-insensitive,
+        spaces ignored; ``dph``/``dps`` accepted).
+    name : str
+        Parameter name used in the error message.
+
+    Returns
+    -------
+    float
+        Multiply a value in ``unit`` by this to get rad/s.
+
+    Raises
+    ------
+    ValueError
+        If the unit is unknown.
+    """
+    if not isinstance(unit, str):
+        raise ValueError(f"`{name}` must be a string, got {type(unit).__name__}")
+    key = unit.strip().lower().replace(" ", "").replace("°", "deg")
+    if key not in _GYRO_UNITS:
+        raise ValueError(
+            f"`{name}`: unknown gyro unit {unit!r}; expected one of {', '.join(GYRO_UNITS)}"
+        )
+    return _GYRO_UNITS[key]
+
+
+def canonical_gyro_unit(unit: str, name: str = "gyro_unit") -> str:
+    """Return the canonical spelling of a gyro unit (validates it)."""
+    f = gyro_unit_factor(unit, name)
+    for u in GYRO_UNITS:
+        if _GYRO_UNITS[u] == f:
+            return u
+    raise AssertionError("unreachable")  # pragma: no cover
