@@ -237,7 +237,8 @@ def _as(x, tail, name):
     a = np.ascontiguousarray(x, dtype=float)
     if a.shape[-len(tail):] != tail or a.ndim not in (len(tail), len(tail) + 1):
         shp = ", ".join(str(t) for t in tail)
-        raise ValueError(f"`{name}` must have shape ({shp}) or (N, {shp}), got {a.shape}")
+        one = f"({shp},)" if len(tail) == 1 else f"({shp})"
+        raise ValueError(f"`{name}` must have shape {one} or (N, {shp}), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"`{name}` contains non-finite values")
     return a, a.ndim == len(tail)
