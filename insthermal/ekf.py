@@ -1,0 +1,320 @@
+"""Closed-loop error-state EKF: the RBF prediction is a deterministic input, the filter takes the residual.
+
+Fifteen states (Groves 2nd ed. ch. 14, local-navigation-frame form), all SI::
+
+    x = [δr_N, δr_E, δr_D,  δv_N, δv_E, δv_D,  ψ_N, ψ_E, ψ_D,  δb_g (3, body),  δb_a (3, body)]
+
+Errors are *estimate minus truth*; ψ is defined by C_nb,est = (I + [ψ×]) C_nb,true. The gyro
+fed to the INS is ``ω̃ − f(T) − b̂_g``: the RBF prediction f(T) is removed deterministically
+and ``b̂_g`` is the filter's residual-bias estimate. After every update the INS is corrected
+and *all* error states are reset to zero (closed loop); the bias estimates are accumulated
+in :attr:`gyro_bias_` and :attr:`accel_bias_`. Total thermal bias estimate = f(T) + b̂_g.
+
+Propagation: the transition matrix over an aiding interval is built from the chunk means of
+C_nb and f_n (second-order series), so the covariance moves at the aiding rate, not at 100 Hz.
+filterpy's ``ExtendedKalmanFilter`` does predict/update (Joseph form); F and Q are set
+before every predict and z is passed as a (dim_z, 1) column (DESIGN.md §5).
+
+This module never imports :mod:`sim`: a user with a real INS feeds it their own solution.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+
+from insthermal import earth
+from insthermal.rotation import quat_mult, rotvec_to_quat, skew
+
+__all__ = ["EKFConfig", "ResidualBiasEKF", "UpdateResult", "MeasurementWarning", "rbf_process_noise"]
+
+I3 = np.eye(3)
+
+
+class MeasurementWarning(UserWarning):
+    """A measurement was skipped (NaN)."""
+
+
+@dataclass(frozen=True)
+class EKFConfig:
+    """Noise and initial uncertainty (SI).
+
+    Attributes
+    ----------
+    gyro_arw : float
+        Angle random walk, rad/√s.
+    accel_vrw : float
+        Velocity random walk, m/s/√s.
+    gyro_bias_sigma : array_like (3,)
+        Steady-state σ of the residual gyro bias, rad/s (also its initial σ).
+    gyro_bias_tau_s : array_like (3,)
+        Gauss–Markov correlation time per axis, s; ``inf`` = random walk with PSD
+        ``gyro_bias_rw`` instead.
+    gyro_bias_rw : array_like (3,)
+        Random-walk PSD of the residual bias, rad²/s³ (used where τ is inf).
+    accel_bias_sigma : array_like (3,)
+        Initial σ of the accelerometer bias, m/s² (random constant + tiny walk).
+    pos_sigma_m, vel_sigma_mps : float
+        Initial σ.
+    att_sigma_rad : array_like (3,)
+        Initial σ of ψ (roll/pitch tilt, heading).
+    """
+
+    gyro_arw: float = 5.8e-7
+    accel_vrw: float = 4.2e-7
+    gyro_bias_sigma: tuple = (2.4e-8, 2.4e-8, 2.4e-8)
+    gyro_bias_tau_s: tuple = (3600.0, 3600.0, 3600.0)
+    gyro_bias_rw: tuple = (0.0, 0.0, 0.0)
+    accel_bias_sigma: tuple = (2.5e-4, 2.5e-4, 2.5e-4)
+    pos_sigma_m: float = 1.0
+    vel_sigma_mps: float = 0.01
+    att_sigma_rad: tuple = (1e-4, 1e-4, 1e-3)
+
+    def __post_init__(self):
+        for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps"):
+            v = getattr(self, k)
+            if not (np.isfinite(v) and v > 0):
+                raise ValueError(f"`{k}` must be positive, got {v!r}")
+        for k in ("gyro_bias_sigma", "accel_bias_sigma", "att_sigma_rad", "gyro_bias_tau_s"):
+            v = np.asarray(getattr(self, k), dtype=float)
+            if v.shape != (3,) or np.any(~(v > 0)):
+                raise ValueError(f"`{k}` must be 3 positive numbers, got {getattr(self, k)!r}")
+        rw = np.asarray(self.gyro_bias_rw, dtype=float)
+        if rw.shape != (3,) or np.any(rw < 0) or not np.all(np.isfinite(rw)):
+            raise ValueError(f"`gyro_bias_rw` must be 3 non-negative numbers, got {self.gyro_bias_rw!r}")
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """Outcome of a measurement update.
+
+    Attributes
+    ----------
+    innovation : ndarray, shape (m,)
+    S : ndarray, shape (m, m)
+        Innovation covariance.
+    nis : float
+        Normalised innovation squared yᵀS⁻¹y (χ² with m degrees of freedom if consistent).
+    skipped : bool
+        True if the measurement was NaN and not used.
+    """
+
+    innovation: np.ndarray
+    S: np.ndarray
+    nis: float
+    skipped: bool = False
+
+
+def rbf_process_noise(temp_rate_cps, extrapolated, rate_sigma_rps_per_cps, extrap_sigma_rps, tau_s):
+    """Extra residual-bias PSD (rad²/s³, per axis) that follows the RBF model's uncertainty.
+
+    A temperature-only model misses the rate (Shupe) term and is blind outside its
+    calibrated range: the residual bias there moves by about ``rate_sigma·|dT/dt|`` and
+    ``extrap_sigma``. Spread over the correlation time ``tau_s`` as a Gauss–Markov
+    driving noise ``2σ²/τ``.
+
+    Parameters
+    ----------
+    temp_rate_cps : float
+        |dT/dt|, °C/s.
+    extrapolated : bool
+    rate_sigma_rps_per_cps : array_like (3,)
+    extrap_sigma_rps : array_like (3,)
+    tau_s : float
+
+    Returns
+    -------
+    ndarray, shape (3,)
+    """
+    s = np.asarray(rate_sigma_rps_per_cps, dtype=float) * abs(float(temp_rate_cps))
+    if extrapolated:
+        s = np.hypot(s, np.asarray(extrap_sigma_rps, dtype=float))
+    return 2.0 * s**2 / tau_s
+
+
+class ResidualBiasEKF:
+    """Closed-loop 15-state INS error filter on filterpy.
+
+    Parameters
+    ----------
+    config : EKFConfig
+
+    Attributes
+    ----------
+    gyro_bias_ : ndarray, shape (3,)
+        Accumulated residual gyro bias estimate, rad/s (body).
+    accel_bias_ : ndarray, shape (3,)
+        Accumulated accelerometer bias estimate, m/s².
+    P : ndarray, shape (15, 15)
+    n_skipped : int
+        Measurements skipped because they were NaN.
+    """
+
+    DIM = 15
+
+    def __init__(self, config: EKFConfig | None = None):
+        self.config = c = config or EKFConfig()
+        self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
+        self.kf.x = np.zeros((self.DIM, 1))
+        p0 = np.r_[np.full(3, c.pos_sigma_m), np.full(3, c.vel_sigma_mps), c.att_sigma_rad, c.gyro_bias_sigma,
+                   c.accel_bias_sigma]
+        self.kf.P = np.diag(p0**2)
+        self.gyro_bias_ = np.zeros(3)
+        self.accel_bias_ = np.zeros(3)
+        self.t_s = 0.0
+        self.n_skipped = 0
+        self._tau = np.asarray(c.gyro_bias_tau_s, dtype=float)
+        self._sig_b = np.asarray(c.gyro_bias_sigma, dtype=float)
+
+    @property
+    def P(self):
+        return self.kf.P
+
+    @property
+    def sigma(self):
+        """1σ of every error state, shape (15,)."""
+        return np.sqrt(np.diag(self.kf.P))
+
+    def _F(self, C_nb, f_n, lat, h, v_n):
+        rn, re = earth.radii(lat)
+        w_ie = earth.omega_ie_n(lat)
+        w_en = earth.omega_en_n(lat, h, v_n)
+        g = earth.gravity(lat, h)
+        F = np.zeros((15, 15))
+        F[0:3, 3:6] = I3
+        F[3:6, 3:6] = -skew(2 * w_ie + w_en)
+        F[3:6, 6:9] = -skew(f_n)
+        F[3:6, 12:15] = C_nb
+        F[5, 2] = 2.0 * g / math.sqrt(rn * re)  # vertical channel: gravity grows going down
+        F[6:9, 6:9] = -skew(w_ie + w_en)
+        # −δω_en from the velocity error, −δω_ie from the latitude error
+        F[6, 4] = -1.0 / (re + h)
+        F[7, 3] = 1.0 / (rn + h)
+        F[8, 4] = math.tan(lat) / (re + h)
+        F[6, 0] = earth.OMEGA_IE * math.sin(lat) / (rn + h)
+        F[8, 0] = earth.OMEGA_IE * math.cos(lat) / (rn + h)
+        F[6:9, 9:12] = C_nb
+        finite = np.isfinite(self._tau)
+        F[9:12, 9:12] = np.diag(np.where(finite, -1.0 / np.where(finite, self._tau, 1.0), 0.0))
+        return F
+
+    def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None):
+        """Predict over one aiding interval.
+
+        Parameters
+        ----------
+        dt : float
+            Interval, s (> 0).
+        C_nb : ndarray, shape (3, 3)
+            Mean attitude over the interval.
+        f_n : ndarray, shape (3,)
+            Mean specific force in n, m/s².
+        lat, h : float
+            Position (rad, m).
+        v_n : ndarray, shape (3,)
+            Velocity, m/s.
+        extra_gyro_bias_psd : ndarray, shape (3,), optional
+            Additional residual-bias PSD (rad²/s³), e.g. :func:`rbf_process_noise`.
+        """
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"`dt` must be positive, got {dt!r}")
+        c = self.config
+        F = self._F(np.asarray(C_nb, float), np.asarray(f_n, float), lat, h, np.asarray(v_n, float))
+        Fd = F * dt
+        Phi = np.eye(15) + Fd + 0.5 * Fd @ Fd
+        qb = np.where(np.isfinite(self._tau), 2 * self._sig_b**2 / np.where(np.isfinite(self._tau), self._tau, 1.0),
+                      np.asarray(c.gyro_bias_rw, float))
+        if extra_gyro_bias_psd is not None:
+            qb = qb + np.asarray(extra_gyro_bias_psd, dtype=float)
+        qc = np.r_[np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
+                   np.full(3, (1e-3 * np.asarray(c.accel_bias_sigma)).max() ** 2 / 3600.0)]
+        # biases live in the body frame; the white noises are isotropic, so G Q Gᵀ = Q there
+        Qc = np.diag(qc)
+        Qd = 0.5 * (Phi @ Qc @ Phi.T + Qc) * dt
+        self.kf.F = Phi
+        self.kf.Q = Qd
+        self.kf.predict()
+        # the mean of the accumulated bias estimate follows the Gauss–Markov decay
+        self.gyro_bias_ = self.gyro_bias_ * np.where(np.isfinite(self._tau), np.exp(-dt / self._tau), 1.0)
+        self.kf.P = 0.5 * (self.kf.P + self.kf.P.T)
+        self.t_s += dt
+
+    def _update(self, z, H, R, name):
+        z = np.asarray(z, dtype=float).reshape(-1)
+        m = z.size
+        if H.shape != (m, 15):
+            raise ValueError(f"{name}: measurement has {m} components, expected {H.shape[0]}")
+        if not np.all(np.isfinite(z)):
+            self.n_skipped += 1
+            warnings.warn(f"{name}: non-finite measurement at t = {self.t_s:.3f} s skipped "
+                          f"({self.n_skipped} so far)", MeasurementWarning, stacklevel=3)
+            return UpdateResult(np.full(m, np.nan), np.full((m, m), np.nan), float("nan"), skipped=True)
+        self.kf.dim_z = m
+        self.kf.update(z.reshape(m, 1), HJacobian=lambda x: H, Hx=lambda x: H @ x, R=R)
+        self.kf.P = 0.5 * (self.kf.P + self.kf.P.T)
+        y = self.kf.y.reshape(-1).copy()
+        S = np.array(self.kf.S, dtype=float)
+        return UpdateResult(y, S, float(y @ np.linalg.solve(S, y)))
+
+    @staticmethod
+    def _sigma3(sigma, name):
+        s = np.broadcast_to(np.asarray(sigma, dtype=float), (3,))
+        if np.any(~(s > 0)) or not np.all(np.isfinite(s)):
+            raise ValueError(f"`{name}` must be positive and finite, got {sigma!r}")
+        return np.diag(s**2)
+
+    def update_zupt(self, v_n_est, sigma_mps=0.01):
+        """Zero-velocity update: z = v_est − 0 (m/s). Returns :class:`UpdateResult`."""
+        R = self._sigma3(sigma_mps, "sigma_mps")
+        H = np.zeros((3, 15))
+        H[:, 3:6] = I3
+        return self._update(np.asarray(v_n_est, float), H, R, "ZUPT")
+
+    def update_velocity(self, v_n_est, v_n_meas, sigma_mps):
+        """Velocity fix: z = v_est − v_meas (m/s)."""
+        R = self._sigma3(sigma_mps, "sigma_mps")
+        H = np.zeros((3, 15))
+        H[:, 3:6] = I3
+        return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), H, R, "velocity fix")
+
+    def update_position(self, llh_est, llh_meas, sigma_m):
+        """Position fix (as from GNSS): z = r_est − r_meas in NED metres.
+
+        Parameters
+        ----------
+        llh_est, llh_meas : array_like (3,)
+            Latitude, longitude (rad), height (m).
+        sigma_m : float or array_like (3,)
+        """
+        R = self._sigma3(sigma_m, "sigma_m")
+        a, b = np.asarray(llh_est, float), np.asarray(llh_meas, float)
+        if a.shape != (3,) or b.shape != (3,):
+            raise ValueError("position fix: `llh_est` and `llh_meas` must have shape (3,)")
+        rn, re = earth.radii(a[0])
+        z = np.array([(a[0] - b[0]) * (rn + a[2]), (a[1] - b[1]) * (re + a[2]) * math.cos(a[0]), -(a[2] - b[2])])
+        H = np.zeros((3, 15))
+        H[:, 0:3] = I3
+        return self._update(z, H, R, "position fix")
+
+    def correct(self, state):
+        """Apply the error estimate to a strapdown state (flat (16,) array, modified in place) and reset.
+
+        The state layout is ``[lat, lon, h, v_N, v_E, v_D, q0..q3, ...]`` (sim.strapdown).
+        """
+        x = self.kf.x.reshape(-1)
+        lat, h = state[0], state[2]
+        rn, re = earth.radii(lat)
+        state[0] = lat - x[0] / (rn + h)
+        state[1] = state[1] - x[1] / ((re + h) * math.cos(lat))
+        state[2] = h + x[2]
+        state[3:6] -= x[3:6]
+        q = quat_mult(rotvec_to_quat(-x[6:9]), state[6:10])
+        state[6:10] = q / np.linalg.norm(q)
+        self.gyro_bias_ = self.gyro_bias_ + x[9:12]
+        self.accel_bias_ = self.accel_bias_ + x[12:15]
+        self.kf.x = np.zeros((15, 1))
+        return state
