@@ -40,9 +40,26 @@ def radii(lat):
     """Meridian and transverse radii of curvature (m) at geodetic latitude ``lat`` (rad)."""
     s = math.sin(lat)
     d = 1.0 - E2 * s * s
-    r_n = A * (1.0 - E2) / d**1.5
-    r_e = A / math.sqrt(d)
-    return r_n, r_e
+    return A * (1.0 - E2) / (d * math.sqrt(d)), A / math.sqrt(d)
+
+
+_M_GRAV = OMEGA_IE**2 * A * A * B / GM
+
+
+@njit(cache=True, inline="always")
+def earth_terms(lat):
+    """sin L, cos L, R_N, R_E, surface gravity g0(L) and sin²L — one sin, cos and sqrt (hot loops)."""
+    sl, cl = math.sin(lat), math.cos(lat)
+    s2 = sl * sl
+    d = 1.0 - E2 * s2
+    sd = math.sqrt(d)
+    return sl, cl, A * (1.0 - E2) / (d * sd), A / sd, G_EQ * (1.0 + K_SOM * s2) / sd, s2
+
+
+@njit(cache=True, inline="always")
+def gravity_from_surface(g0, s2, h):
+    """Normal gravity at height ``h`` from the surface value ``g0`` and sin²L (Groves eq. 2.139)."""
+    return g0 * (1.0 - 2.0 / A * (1.0 + F + _M_GRAV - 2.0 * F * s2) * h + 3.0 * h * h / (A * A))
 
 
 @njit(cache=True)
@@ -52,10 +69,8 @@ def gravity(lat, h):
     Somigliana on the ellipsoid with the second-order free-air height correction
     (Groves eq. 2.134 and 2.139).
     """
-    s2 = math.sin(lat) ** 2
-    g0 = G_EQ * (1.0 + K_SOM * s2) / math.sqrt(1.0 - E2 * s2)
-    m = OMEGA_IE**2 * A * A * B / GM
-    return g0 * (1.0 - 2.0 / A * (1.0 + F + m - 2.0 * F * s2) * h + 3.0 * h * h / (A * A))
+    sl, cl, rn, re, g0, s2 = earth_terms(lat)
+    return gravity_from_surface(g0, s2, h)
 
 
 @njit(cache=True)

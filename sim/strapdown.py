@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from insthermal.earth import E2, OMEGA_IE, A, gravity
+from insthermal.earth import OMEGA_IE, earth_terms as _earth_terms, gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
 
 __all__ = ["NavState", "mechanize", "MechanizationResult", "STATE_SIZE"]
@@ -61,13 +61,6 @@ def _rv2q(x, y, z):
 
 
 @njit(cache=True, inline="always")
-def _radii(lat):
-    s = math.sin(lat)
-    d = 1.0 - E2 * s * s
-    return A * (1.0 - E2) / (d * math.sqrt(d)), A / math.sqrt(d)
-
-
-@njit(cache=True, inline="always")
 def _solve_skew(ax, ay, az, bx, by, bz):
     """x with (I + [a×]) x = b: x = (b − a×b + (a·b) a) / (1 + |a|²)."""
     cx, cy, cz = _cross(ax, ay, az, bx, by, bz)
@@ -82,12 +75,14 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
 
     out: (M, 10) rows [lat, lon, h, vN, vE, vD, q0..q3] after steps store_every, 2·store_every, ...
     sums: (12,) accumulates Σ C_nb (row-major, 9) and Σ f_n·dt (3) over the chunk.
+    The earth terms of the new latitude are carried to the next step (one sin/cos/sqrt a step).
     """
     lat, lon, h = state[0], state[1], state[2]
     vn, ve, vd = state[3], state[4], state[5]
     q0, q1, q2, q3 = state[6], state[7], state[8], state[9]
     pax, pay, paz = state[10], state[11], state[12]
     pbx, pby, pbz = state[13], state[14], state[15]
+    sl, cl, rn, re, g0, s2 = _earth_terms(lat)
     m = 0
     n = dth.shape[0]
     for k in range(n):
@@ -101,8 +96,6 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         ux = bx + 0.5 * rx + (s1x + s2x) / 12.0
         uy = by + 0.5 * ry + (s1y + s2y) / 12.0
         uz = bz + 0.5 * rz + (s1z + s2z) / 12.0
-        sl, cl = math.sin(lat), math.cos(lat)
-        rn, re = _radii(lat)
         wiex, wiez = OMEGA_IE * cl, -OMEGA_IE * sl
         wenx, weny, wenz = ve / (re + h), -vn / (rn + h), -ve * sl / cl / (re + h)
         zx, zy, zz = (wiex + wenx) * dt, weny * dt, (wiez + wenz) * dt
@@ -121,7 +114,7 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         fz = c20 * ux + c21 * uy + c22 * uz
         ex, ey, ez = _cross(zx, zy, zz, fx, fy, fz)
         dvnx, dvny, dvnz = fx - 0.5 * ex, fy - 0.5 * ey, fz - 0.5 * ez
-        g = gravity(lat, h)
+        g = _gravity_h(g0, s2, h)
         kx, ky, kz = _cross(2.0 * wiex + wenx, weny, 2.0 * wiez + wenz, vn, ve, vd)
         vn1 = vn + dvnx - kx * dt
         ve1 = ve + dvny - ky * dt
@@ -137,8 +130,8 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         # position (trapezoidal)
         h1 = h if hold_vertical else h - 0.5 * (vd + vd1) * dt
         lat1 = lat + 0.5 * dt * (vn / (rn + h) + vn1 / (rn + h1))
-        rn1, re1 = _radii(lat1)
-        lon1 = lon + 0.5 * dt * (ve / ((re + h) * cl) + ve1 / ((re1 + h1) * math.cos(lat1)))
+        sl1, cl1, rn1, re1, g01, s21 = _earth_terms(lat1)
+        lon1 = lon + 0.5 * dt * (ve / ((re + h) * cl) + ve1 / ((re1 + h1) * cl1))
         sums[0] += c00
         sums[1] += c01
         sums[2] += c02
@@ -152,6 +145,7 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         sums[10] += fy
         sums[11] += fz
         lat, lon, h, vn, ve, vd = lat1, lon1, h1, vn1, ve1, vd1
+        sl, cl, rn, re, g0, s2 = sl1, cl1, rn1, re1, g01, s21
         q0, q1, q2, q3 = t0 / nq, t1 / nq, t2 / nq, t3 / nq
         pax, pay, paz, pbx, pby, pbz = ax, ay, az, bx, by, bz
         if (k + 1) % store_every == 0 and m < out.shape[0]:
@@ -175,8 +169,7 @@ def _ideal_increments_kernel(lat, lon, h, v, q, dt, hold_vertical, dth, dv):
     for k in range(dth.shape[0]):
         la, hh = lat[k], h[k]
         vn, ve, vd = v[k, 0], v[k, 1], v[k, 2]
-        sl, cl = math.sin(la), math.cos(la)
-        rn, re = _radii(la)
+        sl, cl, rn, re, g0, s2 = _earth_terms(la)
         wiex, wiez = OMEGA_IE * cl, -OMEGA_IE * sl
         wenx, weny, wenz = ve / (re + hh), -vn / (rn + hh), -ve * sl / cl / (re + hh)
         zx, zy, zz = (wiex + wenx) * dt, weny * dt, (wiez + wenz) * dt
@@ -190,7 +183,7 @@ def _ideal_increments_kernel(lat, lon, h, v, q, dt, hold_vertical, dth, dv):
         kk = 2.0 / t0 if s < 1e-12 else 2.0 * math.atan2(s, t0) / s
         phx, phy, phz = kk * t1, kk * t2, kk * t3
         ax, ay, az = _solve_skew(pax / 12.0, pay / 12.0, paz / 12.0, phx, phy, phz)
-        g = gravity(la, hh)
+        g = _gravity_h(g0, s2, hh)
         kx, ky, kz = _cross(2.0 * wiex + wenx, weny, 2.0 * wiez + wenz, vn, ve, vd)
         vd1 = 0.0 if hold_vertical else v[k + 1, 2]
         dvnx = v[k + 1, 0] - vn + kx * dt
@@ -219,12 +212,11 @@ def _integrate_position_kernel(lat0, lon0, h0, v, dt, hold_vertical, lat, lon, h
     lat[0], lon[0], h[0] = lat0, lon0, h0
     for k in range(v.shape[0] - 1):
         la, hh = lat[k], h[k]
-        rn, re = _radii(la)
+        sl, cl, rn, re, g0, s2 = _earth_terms(la)
         h1 = hh if hold_vertical else hh - 0.5 * (v[k, 2] + v[k + 1, 2]) * dt
         la1 = la + 0.5 * dt * (v[k, 0] / (rn + hh) + v[k + 1, 0] / (rn + h1))
-        rn1, re1 = _radii(la1)
-        lon[k + 1] = lon[k] + 0.5 * dt * (v[k, 1] / ((re + hh) * math.cos(la))
-                                          + v[k + 1, 1] / ((re1 + h1) * math.cos(la1)))
+        sl1, cl1, rn1, re1, g01, s21 = _earth_terms(la1)
+        lon[k + 1] = lon[k] + 0.5 * dt * (v[k, 1] / ((re + hh) * cl) + v[k + 1, 1] / ((re1 + h1) * cl1))
         lat[k + 1], h[k + 1] = la1, h1
 
 
