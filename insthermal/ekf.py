@@ -26,11 +26,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
+from numba import njit
 
 from insthermal import earth
-from insthermal.rotation import quat_mult, rotvec_to_quat, skew
+from insthermal.rotation import quat_mult_1, rotvec_to_quat_1, skew_1
 
-__all__ = ["EKFConfig", "ResidualBiasEKF", "UpdateResult", "MeasurementWarning", "rbf_process_noise"]
+__all__ = ["error_dynamics", "EKFConfig", "ResidualBiasEKF", "UpdateResult", "MeasurementWarning", "rbf_process_noise"]
 
 I3 = np.eye(3)
 
@@ -136,6 +137,54 @@ def rbf_process_noise(temp_rate_cps, extrapolated, rate_sigma_rps_per_cps, extra
     return 2.0 * s**2 / tau_s
 
 
+@njit(cache=True)
+def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate):
+    """Continuous error-state matrix F (15×15) of the local-navigation-frame INS error equations.
+
+    Groves eq. 14.63–14.71 with the terms that matter for a land or marine INS: attitude
+    error driven by the earth/transport rate, by the velocity and latitude errors (the
+    Schuler loop) and by the residual gyro bias; velocity error by the tilt through the
+    specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
+    """
+    rn, re = earth.radii(lat)
+    sl, cl = math.sin(lat), math.cos(lat)
+    om = earth.OMEGA_IE
+    w_in = np.array([om * cl + v_n[1] / (re + h), -v_n[0] / (rn + h), -om * sl - v_n[1] * sl / cl / (re + h)])
+    w_cor = w_in + np.array([om * cl, 0.0, -om * sl])  # 2ω_ie + ω_en
+    F = np.zeros((15, 15))
+    F[0, 3] = F[1, 4] = F[2, 5] = 1.0
+    F[3:6, 3:6] = -skew_1(w_cor)
+    F[3:6, 6:9] = -skew_1(f_n)
+    F[3:6, 12:15] = C_nb
+    F[5, 2] = 2.0 * earth.gravity(lat, h) / math.sqrt(rn * re)  # vertical channel: g grows going down
+    F[6:9, 6:9] = -skew_1(w_in)
+    # −δω_en from the velocity error, −δω_ie from the latitude error
+    F[6, 4] = -1.0 / (re + h)
+    F[7, 3] = 1.0 / (rn + h)
+    F[8, 4] = sl / cl / (re + h)
+    F[6, 0] = om * sl / (rn + h)
+    F[8, 0] = om * cl / (rn + h)
+    F[6:9, 9:12] = C_nb
+    for i in range(3):
+        F[9 + i, 9 + i] = gm_rate[i]
+    return F
+
+
+@njit(cache=True)
+def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, qc, dt):
+    """Φ = I + FΔt + (FΔt)²/2 and trapezoidal Q_d = ½(Φ Q_c Φᵀ + Q_c)·Δt.
+
+    The biases live in the body frame and the white noises are isotropic, so the noise
+    input matrix drops out of Q_c.
+    """
+    Fd = error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate) * dt
+    Phi = np.eye(15) + Fd + 0.5 * (Fd @ Fd)
+    Qd = (Phi * qc) @ Phi.T
+    for i in range(15):
+        Qd[i, i] += qc[i]
+    return Phi, Qd * (0.5 * dt)
+
+
 class ResidualBiasEKF:
     """Closed-loop 15-state INS error filter on filterpy.
 
@@ -167,8 +216,16 @@ class ResidualBiasEKF:
         self.accel_bias_ = np.zeros(3)
         self.t_s = 0.0
         self.n_skipped = 0
-        self._tau = np.asarray(c.gyro_bias_tau_s, dtype=float)
-        self._sig_b = np.asarray(c.gyro_bias_sigma, dtype=float)
+        tau = np.asarray(c.gyro_bias_tau_s, dtype=float)
+        gm = np.isfinite(tau)
+        self._tau = tau
+        # −1/τ on the bias diagonal (0 for a random walk), and the continuous white-noise PSDs
+        self._gm_rate = np.where(gm, -1.0 / np.where(gm, tau, 1.0), 0.0)
+        sig_b = np.asarray(c.gyro_bias_sigma, dtype=float)
+        qb = np.where(gm, 2 * sig_b**2 / np.where(gm, tau, 1.0), np.asarray(c.gyro_bias_rw, float))
+        qa = (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0
+        self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
+                                   np.full(3, qa)])
 
     @property
     def P(self):
@@ -178,29 +235,6 @@ class ResidualBiasEKF:
     def sigma(self):
         """1σ of every error state, shape (15,)."""
         return np.sqrt(np.diag(self.kf.P))
-
-    def _F(self, C_nb, f_n, lat, h, v_n):
-        rn, re = earth.radii(lat)
-        w_ie = earth.omega_ie_n(lat)
-        w_en = earth.omega_en_n(lat, h, v_n)
-        g = earth.gravity(lat, h)
-        F = np.zeros((15, 15))
-        F[0:3, 3:6] = I3
-        F[3:6, 3:6] = -skew(2 * w_ie + w_en)
-        F[3:6, 6:9] = -skew(f_n)
-        F[3:6, 12:15] = C_nb
-        F[5, 2] = 2.0 * g / math.sqrt(rn * re)  # vertical channel: gravity grows going down
-        F[6:9, 6:9] = -skew(w_ie + w_en)
-        # −δω_en from the velocity error, −δω_ie from the latitude error
-        F[6, 4] = -1.0 / (re + h)
-        F[7, 3] = 1.0 / (rn + h)
-        F[8, 4] = math.tan(lat) / (re + h)
-        F[6, 0] = earth.OMEGA_IE * math.sin(lat) / (rn + h)
-        F[8, 0] = earth.OMEGA_IE * math.cos(lat) / (rn + h)
-        F[6:9, 9:12] = C_nb
-        finite = np.isfinite(self._tau)
-        F[9:12, 9:12] = np.diag(np.where(finite, -1.0 / np.where(finite, self._tau, 1.0), 0.0))
-        return F
 
     def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None):
         """Predict over one aiding interval.
@@ -220,27 +254,21 @@ class ResidualBiasEKF:
         extra_gyro_bias_psd : ndarray, shape (3,), optional
             Additional residual-bias PSD (rad²/s³), e.g. :func:`rbf_process_noise`.
         """
-        if not (np.isfinite(dt) and dt > 0):
+        if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
-        c = self.config
-        F = self._F(np.asarray(C_nb, float), np.asarray(f_n, float), lat, h, np.asarray(v_n, float))
-        Fd = F * dt
-        Phi = np.eye(15) + Fd + 0.5 * Fd @ Fd
-        qb = np.where(np.isfinite(self._tau), 2 * self._sig_b**2 / np.where(np.isfinite(self._tau), self._tau, 1.0),
-                      np.asarray(c.gyro_bias_rw, float))
+        qc = self._qc
         if extra_gyro_bias_psd is not None:
-            qb = qb + np.asarray(extra_gyro_bias_psd, dtype=float)
-        qc = np.r_[np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
-                   np.full(3, (1e-3 * np.asarray(c.accel_bias_sigma)).max() ** 2 / 3600.0)]
-        # biases live in the body frame; the white noises are isotropic, so G Q Gᵀ = Q there
-        Qc = np.diag(qc)
-        Qd = 0.5 * (Phi @ Qc @ Phi.T + Qc) * dt
+            qc = qc.copy()
+            qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
+        Phi, Qd = _phi_qd(np.ascontiguousarray(C_nb, dtype=float), np.ascontiguousarray(f_n, dtype=float),
+                          float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, qc, float(dt))
         self.kf.F = Phi
         self.kf.Q = Qd
         self.kf.predict()
         # the mean of the accumulated bias estimate follows the Gauss–Markov decay
-        self.gyro_bias_ = self.gyro_bias_ * np.where(np.isfinite(self._tau), np.exp(-dt / self._tau), 1.0)
-        self.kf.P = 0.5 * (self.kf.P + self.kf.P.T)
+        self.gyro_bias_ = self.gyro_bias_ * np.exp(self._gm_rate * dt)
+        P = self.kf.P
+        self.kf.P = 0.5 * (P + P.T)
         self.t_s += dt
 
     def _update(self, z, H, R, name):
@@ -255,13 +283,18 @@ class ResidualBiasEKF:
             return UpdateResult(np.full(m, np.nan), np.full((m, m), np.nan), float("nan"), skipped=True)
         self.kf.dim_z = m
         self.kf.update(z.reshape(m, 1), HJacobian=lambda x: H, Hx=lambda x: H @ x, R=R)
-        self.kf.P = 0.5 * (self.kf.P + self.kf.P.T)
+        P = self.kf.P
+        self.kf.P = 0.5 * (P + P.T)
         y = self.kf.y.reshape(-1).copy()
         S = np.array(self.kf.S, dtype=float)
-        return UpdateResult(y, S, float(y @ np.linalg.solve(S, y)))
+        return UpdateResult(y, S, float(y @ (self.kf.SI @ y)))
 
     @staticmethod
     def _sigma3(sigma, name):
+        if isinstance(sigma, float | int):
+            if not (sigma > 0 and math.isfinite(sigma)):
+                raise ValueError(f"`{name}` must be positive and finite, got {sigma!r}")
+            return float(sigma) ** 2 * I3
         s = np.broadcast_to(np.asarray(sigma, dtype=float), (3,))
         if np.any(~(s > 0)) or not np.all(np.isfinite(s)):
             raise ValueError(f"`{name}` must be positive and finite, got {sigma!r}")
@@ -312,7 +345,7 @@ class ResidualBiasEKF:
         state[1] = state[1] - x[1] / ((re + h) * math.cos(lat))
         state[2] = h + x[2]
         state[3:6] -= x[3:6]
-        q = quat_mult(rotvec_to_quat(-x[6:9]), state[6:10])
+        q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
         state[6:10] = q / np.linalg.norm(q)
         self.gyro_bias_ = self.gyro_bias_ + x[9:12]
         self.accel_bias_ = self.accel_bias_ + x[12:15]

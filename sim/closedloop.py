@@ -4,21 +4,25 @@ The gyro fed to the INS is ``ω̃ − f(T) − b̂_g`` (RBF prediction from the 
 reading, held; filter estimate), the accelerometer ``f̃ − b̂_a``. Between aiding
 epochs the strapdown kernel runs over the IMU chunk; at each epoch the filter
 propagates with the chunk means, updates (ZUPT or position fix), corrects the state
-and resets.
+and resets. The sensor errors are generated in blocks (vectorised) ahead of the loop.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from insthermal import earth
 from insthermal.ekf import ResidualBiasEKF
-from insthermal.rotation import small_angle_error
+from insthermal.model import ExtrapolationWarning
+from insthermal.rotation import quat_mult, rotvec_to_quat, small_angle_error
 from sim.strapdown import _mechanize_kernel
 
-__all__ = ["ClosedLoopResult", "run_closed_loop"]
+__all__ = ["ClosedLoopResult", "run_closed_loop", "AIDING_KINDS"]
+
+AIDING_KINDS = ("zupt", "position", "none")
 
 
 @dataclass(frozen=True)
@@ -33,12 +37,15 @@ class ClosedLoopResult:
     pos_err : ndarray, shape (K, 3)
         NED metres.
     vel_err : ndarray, shape (K, 3)
-    gyro_bias_err : ndarray, shape (K, 3)
-        Total bias estimate (f(T) + b̂_g) minus true bias (chunk mean), rad/s; NaN without a filter.
+        m/s.
+    gyro_bias_true : ndarray, shape (K, 3)
+        True additive gyro bias (mean over each aiding interval), rad/s.
+    gyro_bias_est : ndarray, shape (K, 3)
+        Total bias the INS removed: f(T) + b̂_g (rad/s).
     sigma : ndarray, shape (K, 15)
-        Filter 1σ after the update (NaN without a filter).
+        Filter 1σ after each update (NaN without a filter).
     prior_err : ndarray, shape (K, 9)
-        [δv, ψ, δb_g] errors just before each update, for NEES.
+        [δv, ψ, δb_g] errors just before each update (NaN without a filter), for NEES.
     prior_P : ndarray, shape (K, 9, 9)
         The matching prior covariance block.
     nis : ndarray, shape (K,)
@@ -48,21 +55,39 @@ class ClosedLoopResult:
     att_err: np.ndarray
     pos_err: np.ndarray
     vel_err: np.ndarray
-    gyro_bias_err: np.ndarray
+    gyro_bias_true: np.ndarray
+    gyro_bias_est: np.ndarray
     sigma: np.ndarray
     prior_err: np.ndarray
     prior_P: np.ndarray
     nis: np.ndarray
 
+    @property
+    def gyro_bias_err(self):
+        """Total bias estimate minus truth, (K, 3) rad/s."""
+        return self.gyro_bias_est - self.gyro_bias_true
+
+
+def _nav_errors(states, traj, idx):
+    """Attitude, position, velocity errors of stored states (K, 10) against the truth at epochs idx."""
+    lat, lon, h = traj.lat[idx], traj.lon[idx], traj.h[idx]
+    rn, re = np.vectorize(earth.radii)(lat)
+    att = small_angle_error(states[:, 6:10], traj.q_nb[idx])
+    pos = np.column_stack([(states[:, 0] - lat) * (rn + h), (states[:, 1] - lon) * (re + h) * np.cos(lat),
+                           -(states[:, 2] - h)])
+    return att, pos, states[:, 3:6] - traj.v_n[idx]
+
 
 def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config=None, aiding="zupt",
-                    aid_rate_hz=1.0, aid_sigma=0.01, vertical="free", seed=0, init_att_err_rad=(0.0, 0.0, 0.0)):
+                    aid_rate_hz=1.0, aid_sigma=0.01, vertical="free", seed=0, init_att_err_rad=(0.0, 0.0, 0.0),
+                    block_s=3600.0, ekf_extra_q=None):
     """Run one closed-loop case.
 
     Parameters
     ----------
     traj : sim.trajectory.Trajectory
     imu : sim.imu.ImuErrorModel
+        Consumed (its noise streams advance).
     thermal_sol : sim.thermal.ThermalSolution
     temp_reading : tuple (t_s (K,), temp_c (K,))
         The 1 Hz sensor reading.
@@ -72,6 +97,7 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         Filter; with ``aiding='none'`` or ``ekf_config=None`` the INS runs free.
     aiding : {'zupt', 'position', 'none'}
     aid_rate_hz : float
+        Aiding (and output) rate; the IMU rate must be a multiple of it.
     aid_sigma : float
         ZUPT σ (m/s) or position σ (m).
     vertical : {'free', 'hold'}
@@ -79,85 +105,108 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         Position-fix noise.
     init_att_err_rad : sequence of 3
         Initial attitude error ψ applied to the INS.
+    block_s : float
+        Length of the blocks in which sensor errors are generated.
+    ekf_extra_q : callable, optional
+        ``f(t_s, temp_rate_cps, extrapolated) -> (3,)`` extra residual-bias PSD (rad²/s³).
 
     Returns
     -------
     ClosedLoopResult
     """
-    import warnings
-
-    from insthermal.model import ExtrapolationWarning
-    from insthermal.rotation import quat_mult, rotvec_to_quat
-
-    if aiding not in ("zupt", "position", "none"):
-        raise ValueError(f"`aiding` must be 'zupt', 'position' or 'none', got {aiding!r}")
-    rate = 1.0 / traj.dt
+    if aiding not in AIDING_KINDS:
+        raise ValueError(f"`aiding` must be one of {AIDING_KINDS}, got {aiding!r}")
+    if not (np.isfinite(aid_rate_hz) and aid_rate_hz > 0):
+        raise ValueError(f"`aid_rate_hz` must be positive, got {aid_rate_hz!r}")
+    if not (np.isfinite(aid_sigma) and aid_sigma > 0):
+        raise ValueError(f"`aid_sigma` must be positive, got {aid_sigma!r}")
+    dt = traj.dt
+    rate = 1.0 / dt
     m = int(round(rate / aid_rate_hz))
-    if m < 1 or abs(m - rate / aid_rate_hz) > 1e-9:
+    if m < 1 or abs(m - rate / aid_rate_hz) > 1e-6 * m:
         raise ValueError(f"IMU rate {rate:g} Hz must be a multiple of the aiding rate {aid_rate_hz:g} Hz")
     dth_ideal, dv_ideal = traj.increments()
     n = dth_ideal.shape[0]
-    k_epochs = n // m
+    K = n // m
     use_filter = ekf_config is not None and aiding != "none"
     ekf = ResidualBiasEKF(ekf_config) if use_filter else None
     rng = np.random.default_rng(seed)
-    t_T, T = temp_reading
+    t_T, T = (np.asarray(a, dtype=float) for a in temp_reading)
     s = traj.initial_state().to_array()
     s[6:10] = quat_mult(rotvec_to_quat(np.asarray(init_att_err_rad, float)), s[6:10])
     out = np.empty((1, 10))
-    res = {k: np.full((k_epochs, 3), np.nan) for k in ("att", "pos", "vel", "berr")}
-    sig = np.full((k_epochs, 15), np.nan)
-    prior_err = np.full((k_epochs, 9), np.nan)
-    prior_P = np.full((k_epochs, 9, 9), np.nan)
-    nis = np.full(k_epochs, np.nan)
-    dt = traj.dt
-    t_imu = (np.arange(n) + 0.5) * dt
-    # RBF prediction at the held 1 Hz reading, evaluated once per reading
+    post = np.empty((K, 10))
+    prior = np.full((K, 10), np.nan)
+    sig = np.full((K, 15), np.nan)
+    prior_P = np.full((K, 9, 9), np.nan)
+    prior_b = np.full((K, 3), np.nan)
+    nis = np.full(K, np.nan)
+    b_true = np.empty((K, 3))
+    b_est = np.zeros((K, 3))
+    # RBF prediction at the held reading, for every aiding epoch (the reading in force during it)
+    t_epoch_end = (np.arange(K) + 1) * m * dt
+    i_T = np.clip(np.searchsorted(t_T, t_epoch_end - m * dt, side="right") - 1, 0, t_T.size - 1)
+    f_epoch = np.zeros((K, 3))
+    extrap = np.zeros(K, dtype=bool)
+    rate_T = np.zeros(K)
     if model is not None:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
-            f_T = model.predict(T, t_T)
-    for k in range(k_epochs):
-        sl = slice(k * m, (k + 1) * m)
-        dth, dv, truth = imu.corrupt(dth_ideal[sl], dv_ideal[sl], dt, thermal_sol.at(t_imu[sl]))
-        comp = np.zeros(3)
-        if model is not None:
-            idx = np.clip(np.searchsorted(t_T, (k + 1) * m * dt, side="right") - 1, 0, t_T.size - 1)
-            comp = f_T[idx]
-        if ekf is not None:
-            comp = comp + ekf.gyro_bias_
-            dv = dv - ekf.accel_bias_ * dt
-        dth = dth - comp * dt
-        sums = np.zeros(12)
-        _mechanize_kernel(s, dth, dv, dt, vertical == "hold", m, out, sums)
-        j = (k + 1) * m
-        if ekf is not None:
-            ekf.propagate(m * dt, (sums[:9] / m).reshape(3, 3), sums[9:] / (m * dt), s[0], s[2], s[3:6])
-            # prior errors for NEES: INS errors and the residual-bias error the filter should hold
-            rn, re = earth.radii(traj.lat[j])
-            ve = s[3:6] - traj.v_n[j]
-            pe = small_angle_error(s[6:10], traj.q_nb[j])
-            be = (comp - truth.gyro_bias.mean(axis=0))
-            prior_err[k] = np.r_[ve, pe, be]
-            prior_P[k] = ekf.P[3:12, 3:12]
-            if aiding == "zupt":
-                u = ekf.update_zupt(s[3:6], aid_sigma)
+            f_T, flags = model.predict(T, t_T, return_extrapolated=True)
+        f_epoch, extrap = f_T[i_T], flags[i_T]
+    if ekf_extra_q is not None:
+        from insthermal.records import temperature_rate
+
+        rate_T = temperature_rate(t_T, T)[i_T]
+    # measurement noise matching the σ the filter is told (ZUPT: residual motion of a parked vehicle)
+    meas_noise = aid_sigma * rng.standard_normal((K, 3))
+    per_block = max(1, int(block_s * aid_rate_hz))
+    hold = vertical == "hold"
+    for k0 in range(0, K, per_block):
+        k1 = min(K, k0 + per_block)
+        sl = slice(k0 * m, k1 * m)
+        t_imu = (np.arange(sl.start, sl.stop) + 0.5) * dt
+        dth_b, dv_b, truth = imu.corrupt(dth_ideal[sl], dv_ideal[sl], dt,
+                                         thermal_sol.at(t_imu) if imu.thermal else None)
+        b_true[k0:k1] = truth.gyro_bias.reshape(k1 - k0, m, 3).mean(axis=1)
+        # the deterministic RBF input is known for the whole block
+        dth_b -= np.repeat(f_epoch[k0:k1], m, axis=0) * dt
+        for k in range(k0, k1):
+            j = (k - k0) * m
+            dth, dv = dth_b[j:j + m], dv_b[j:j + m]
+            if ekf is not None:
+                dth = dth - ekf.gyro_bias_ * dt
+                dv = dv - ekf.accel_bias_ * dt
+                b_est[k] = f_epoch[k] + ekf.gyro_bias_
             else:
-                meas = np.array([traj.lat[j], traj.lon[j], traj.h[j]])
-                rn0, re0 = earth.radii(meas[0])
-                noise = aid_sigma * rng.standard_normal(3)
-                meas = meas + np.array([noise[0] / rn0, noise[1] / (re0 * np.cos(meas[0])), -noise[2]])
-                u = ekf.update_position(s[0:3], meas, aid_sigma)
-            nis[k] = u.nis
-            ekf.correct(s)
-            sig[k] = ekf.sigma
-            total = (f_T[idx] if model is not None else 0.0) + ekf.gyro_bias_
-            res["berr"][k] = total - truth.gyro_bias.mean(axis=0)
-        rn, re = earth.radii(traj.lat[j])
-        res["att"][k] = small_angle_error(s[6:10], traj.q_nb[j])
-        res["pos"][k] = [(s[0] - traj.lat[j]) * (rn + traj.h[j]),
-                         (s[1] - traj.lon[j]) * (re + traj.h[j]) * np.cos(traj.lat[j]), -(s[2] - traj.h[j])]
-        res["vel"][k] = s[3:6] - traj.v_n[j]
-    return ClosedLoopResult(t_s=(np.arange(k_epochs) + 1) * m * dt, att_err=res["att"], pos_err=res["pos"],
-                            vel_err=res["vel"], gyro_bias_err=res["berr"], sigma=sig, prior_err=prior_err,
-                            prior_P=prior_P, nis=nis)
+                b_est[k] = f_epoch[k]
+            sums = np.zeros(12)
+            _mechanize_kernel(s, dth, dv, dt, hold, m, out, sums)
+            if ekf is not None:
+                extra = None if ekf_extra_q is None else ekf_extra_q(t_epoch_end[k], rate_T[k], extrap[k])
+                ekf.propagate(m * dt, (sums[:9] / m).reshape(3, 3), sums[9:] / (m * dt), s[0], s[2], s[3:6], extra)
+                prior[k] = s[:10]
+                prior_P[k] = ekf.P[3:12, 3:12]
+                prior_b[k] = b_est[k]
+                if aiding == "zupt":
+                    u = ekf.update_zupt(s[3:6] - traj.v_n[(k + 1) * m] - meas_noise[k], aid_sigma)
+                else:
+                    jj = (k + 1) * m
+                    rn0, re0 = earth.radii(traj.lat[jj])
+                    e = meas_noise[k]
+                    meas = np.array([traj.lat[jj] + e[0] / rn0, traj.lon[jj] + e[1] / (re0 * np.cos(traj.lat[jj])),
+                                     traj.h[jj] - e[2]])
+                    u = ekf.update_position(s[0:3], meas, aid_sigma)
+                nis[k] = u.nis
+                ekf.correct(s)
+                sig[k] = ekf.sigma
+            post[k] = s[:10]
+    idx = (np.arange(K) + 1) * m
+    att, pos, vel = _nav_errors(post, traj, idx)
+    prior_err = np.full((K, 9), np.nan)
+    if ekf is not None:
+        pa, _, pv = _nav_errors(prior, traj, idx)
+        # the filter's bias state is the residual the INS still sees: truth − removed estimate
+        prior_err = np.column_stack([pv, pa, b_true - prior_b])
+    return ClosedLoopResult(t_s=t_epoch_end, att_err=att, pos_err=pos, vel_err=vel, gyro_bias_true=b_true,
+                            gyro_bias_est=b_est, sigma=sig, prior_err=prior_err, prior_P=prior_P, nis=nis)

@@ -26,7 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from insthermal.earth import OMEGA_IE, earth_terms as _earth_terms, gravity_from_surface as _gravity_h
+from insthermal.earth import OMEGA_IE
+from insthermal.earth import earth_terms as _earth_terms
+from insthermal.earth import gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
 
 __all__ = ["NavState", "mechanize", "MechanizationResult", "STATE_SIZE"]

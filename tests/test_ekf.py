@@ -1,8 +1,11 @@
+import dataclasses
+
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from insthermal.ekf import EKFConfig, MeasurementWarning, ResidualBiasEKF
-from insthermal.units import ARCMIN, DPH_TO_RPS, UG_TO_MPS2
+from insthermal.units import ARCMIN, ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim import trajectory as tj
 from sim.closedloop import run_closed_loop
 from sim.imu import ImuErrorModel, get_preset
@@ -66,3 +69,72 @@ def test_ekf_bad_input():
     assert u.skipped and f.n_skipped == 1
     with pytest.raises(ValueError, match="gyro_bias_sigma"):
         EKFConfig(gyro_bias_sigma=(1.0, -1.0, 1.0))
+
+
+def test_monte_carlo_consistency_nees_nis():
+    """20 seeded static ZUPT runs whose truth matches the filter model: NEES, NIS in their 95% bands."""
+    spec = dataclasses.replace(get_preset("tactical"), gyro_turn_on_dph=0.0, gyro_sf_ppm=0.0,
+                               gyro_misalign_urad=0.0, accel_sf_ppm=0.0, accel_bi_ug=0.0)
+    dur, n_runs = 1200.0, 20
+    tr = tj.static(dur, 10, 40.0)
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
+    att0 = np.array([2e-4, 2e-4, 2e-3])
+    cfg = EKFConfig(gyro_arw=spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, accel_vrw=spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS,
+                    gyro_bias_sigma=(spec.gyro_bi_dph * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(spec.gyro_bi_tau_s,) * 3,
+                    accel_bias_sigma=(spec.accel_turn_on_ug * UG_TO_MPS2,) * 3, pos_sigma_m=1e-3,
+                    vel_sigma_mps=1e-4, att_sigma_rad=tuple(att0))
+    nees, nis, z = [], [], []
+    for seed in range(n_runs):
+        rng = np.random.default_rng(100 + seed)
+        imu = ImuErrorModel(spec, seed=seed, noise=True, thermal=False)
+        r = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "zupt", 1.0, 0.01, seed=seed,
+                            init_att_err_rad=rng.standard_normal(3) * att0)
+        e, P = r.prior_err, r.prior_P
+        nees.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(P), e))
+        nis.append(r.nis)
+        z.append(e / np.sqrt(np.diagonal(P, axis1=1, axis2=2)))
+    anees, anis, z = np.mean(nees, axis=0), np.mean(nis, axis=0), np.concatenate(z)
+    lo, hi = chi2.ppf([0.025, 0.975], 9 * n_runs) / n_runs
+    assert lo < anees.mean() < hi
+    assert np.mean((anees > lo) & (anees < hi)) > 0.9
+    lo3, hi3 = chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
+    assert lo3 < anis.mean() < hi3
+    assert np.mean((anis > lo3) & (anis < hi3)) > 0.9
+    rms = np.sqrt(np.mean(z**2, axis=0))
+    assert np.all(rms < 1.5), rms
+
+
+def test_manoeuvre_with_position_fixes_makes_heading_and_biases_observable():
+    dur = 3600.0
+    tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 20, 40.0, heading_deg=30)
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
+    imu = ImuErrorModel(get_preset("tactical"), seed=0, noise=False, thermal=False, gyro_bias_dph=(1.0, -1.0, 1.0),
+                        accel_bias_ug=(200, -200, 300))
+    cfg = EKFConfig(gyro_arw=1e-6, accel_vrw=1e-5, gyro_bias_sigma=(2 * DPH_TO_RPS,) * 3,
+                    gyro_bias_tau_s=(np.inf,) * 3, gyro_bias_rw=(1e-22,) * 3,
+                    accel_bias_sigma=(500 * UG_TO_MPS2,) * 3, att_sigma_rad=(1e-3, 1e-3, 2e-2), vel_sigma_mps=0.1)
+    r = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "position", 1.0, 0.5,
+                        init_att_err_rad=(0.0, 0.0, 0.01))
+    # every residual bias converges to within a few % of its 1 °/h, and inside 3σ
+    err = np.abs(r.gyro_bias_err[-1])
+    assert np.all(err < 0.03 * DPH_TO_RPS), err / DPH_TO_RPS
+    assert np.all(err < 3 * r.sigma[-1, 9:12])
+    assert r.sigma[-1, 10] < 0.02 * DPH_TO_RPS  # unlike the static case, east is observable
+    # a 34′ initial heading error is removed
+    assert abs(r.att_err[-1, 2]) < 1.0 * ARCMIN
+    assert abs(r.att_err[-1, 2]) < 3 * r.sigma[-1, 8]
+
+
+def test_24h_run_keeps_covariance_healthy():
+    dur = 86400.0
+    tr = tj.static(dur, 10, 40.0)
+    sol = simulate_thermal(ThermalProfile("chamber", 20.0), dur)
+    imu = ImuErrorModel(get_preset("navigation"), seed=5)
+    cfg = EKFConfig()
+    r = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "zupt", 0.1, 0.01)
+    assert np.all(np.isfinite(r.att_err)) and np.all(np.isfinite(r.sigma))
+    assert np.all(np.isfinite(r.prior_P))
+    P = r.prior_P[::100]
+    assert np.array_equal(P, np.swapaxes(P, 1, 2))
+    assert np.linalg.eigvalsh(P).min() > 0
+    assert np.all(r.sigma > 0)
