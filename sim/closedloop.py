@@ -40,6 +40,8 @@ class ClosedLoopResult:
         m/s.
     gyro_bias_true : ndarray, shape (K, 3)
         True additive gyro bias (mean over each aiding interval), rad/s.
+    gyro_thermal_true : ndarray, shape (K, 3)
+        Thermal part of the true bias (interval mean), rad/s.
     gyro_bias_est : ndarray, shape (K, 3)
         Total bias the INS removed: f(T) + b̂_g (rad/s).
     sigma : ndarray, shape (K, 15)
@@ -56,6 +58,7 @@ class ClosedLoopResult:
     pos_err: np.ndarray
     vel_err: np.ndarray
     gyro_bias_true: np.ndarray
+    gyro_thermal_true: np.ndarray
     gyro_bias_est: np.ndarray
     sigma: np.ndarray
     prior_err: np.ndarray
@@ -142,6 +145,7 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
     prior_b = np.full((K, 3), np.nan)
     nis = np.full(K, np.nan)
     b_true = np.empty((K, 3))
+    b_therm = np.empty((K, 3))
     b_est = np.zeros((K, 3))
     # RBF prediction at the held reading, for every aiding epoch (the reading in force during it)
     t_epoch_end = (np.arange(K) + 1) * m * dt
@@ -169,6 +173,7 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         dth_b, dv_b, truth = imu.corrupt(dth_ideal[sl], dv_ideal[sl], dt,
                                          thermal_sol.at(t_imu) if imu.thermal else None)
         b_true[k0:k1] = truth.gyro_bias.reshape(k1 - k0, m, 3).mean(axis=1)
+        b_therm[k0:k1] = truth.gyro_thermal.reshape(k1 - k0, m, 3).mean(axis=1)
         # the deterministic RBF input is known for the whole block
         dth_b -= np.repeat(f_epoch[k0:k1], m, axis=0) * dt
         for k in range(k0, k1):
@@ -209,4 +214,4 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         # the filter's bias state is the residual the INS still sees: truth − removed estimate
         prior_err = np.column_stack([pv, pa, b_true - prior_b])
     return ClosedLoopResult(t_s=t_epoch_end, att_err=att, pos_err=pos, vel_err=vel, gyro_bias_true=b_true,
-                            gyro_bias_est=b_est, sigma=sig, prior_err=prior_err, prior_P=prior_P, nis=nis)
+                            gyro_thermal_true=b_therm, gyro_bias_est=b_est, sigma=sig, prior_err=prior_err, prior_P=prior_P, nis=nis)

@@ -1,0 +1,424 @@
+"""Scenarios: a TOML file → calibration run, RBF fit, test run, variants, results.
+
+Contract keys (more are accepted, never renamed)::
+
+    [run]          duration_s, imu_rate_hz, seed
+    [site]         latitude_deg, longitude_deg, height_m
+    [trajectory]   kind = "static" | "manoeuvre", heading_deg
+    [imu]          grade = "navigation" | "tactical" | "paper"; noise; thermal; gyro_bias_dph; accel_bias_ug
+    [thermal]      profile = "warmup" | "chamber" | "constant"; ambient_c
+    [calibration]  duration_s, profile, ambient_c
+    [aiding]       kind = "none" | "zupt" | "position"; rate_hz
+    [compensation] variants = ["none", "rbf", "ekf", "rbf+ekf"] (+ "rbf-rate+ekf")
+
+Variants all run on the *same* sensor record (same seed): ``none`` — raw gyro, no
+filter (free inertial); ``rbf`` — RBF-compensated gyro, no filter; ``ekf`` — the
+filter estimates the whole bias with the configured aiding; ``rbf+ekf`` — the RBF
+prediction is a deterministic input and the filter takes the residual;
+``rbf-rate+ekf`` — the same with the temperature-rate input.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from insthermal.ekf import EKFConfig, rbf_process_noise
+from insthermal.metrics import error_stats, window_average
+from insthermal.model import ExtrapolationWarning, ThermalBiasModel
+from insthermal.rotation import quat_to_euler
+from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
+from sim import trajectory as tj
+from sim.closedloop import run_closed_loop
+from sim.imu import PRESETS, ImuErrorModel, get_preset
+from sim.lab import static_earth_rate_b, synthetic_record
+from sim.thermal import PROFILES, ThermalProfile, sensor_reading, simulate_thermal
+
+__all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "run_scenario", "VARIANTS",
+           "SCENARIO_DIR", "ScenarioResult"]
+
+VARIANTS = ("none", "rbf", "ekf", "rbf+ekf", "rbf-rate+ekf")
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+
+class ScenarioError(ValueError):
+    """A scenario file is malformed (one clear message, before any long run)."""
+
+
+# schema: section → key → (type(s), required, default, check)
+_NUM = (int, float)
+
+
+def _pos(v):
+    return v > 0
+
+
+def _nonneg(v):
+    return v >= 0
+
+
+def _vec3(v):
+    return isinstance(v, list) and len(v) == 3 and all(isinstance(x, _NUM) and not isinstance(x, bool)
+                                                       and math.isfinite(x) for x in v)
+
+
+SCHEMA = {
+    "run": {"duration_s": (_NUM, True, None, _pos), "imu_rate_hz": (_NUM, True, None, _pos),
+            "seed": (int, False, 0, _nonneg)},
+    "site": {"latitude_deg": (_NUM, True, None, lambda v: abs(v) < 89.0), "longitude_deg": (_NUM, False, 0.0,
+             lambda v: -360 <= v <= 360), "height_m": (_NUM, False, 0.0, lambda v: -1000 <= v <= 20000)},
+    "trajectory": {"kind": (str, True, None, lambda v: v in ("static", "manoeuvre")),
+                   "heading_deg": (_NUM, False, 0.0, lambda v: -360 <= v <= 360),
+                   "segments": (str, False, "land_vehicle", lambda v: v in ("land_vehicle", "turntable")),
+                   "roll_deg": (_NUM, False, 0.0, lambda v: abs(v) <= 90),
+                   "pitch_deg": (_NUM, False, 0.0, lambda v: abs(v) < 90)},
+    "imu": {"grade": (str, True, None, lambda v: v in PRESETS), "noise": (bool, False, True, None),
+            "thermal": (bool, False, True, None), "gyro_bias_dph": (list, False, [0.0, 0.0, 0.0], _vec3),
+            "accel_bias_ug": (list, False, [0.0, 0.0, 0.0], _vec3)},
+    "thermal": {"profile": (str, True, None, lambda v: v in PROFILES),
+                "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
+                "low_c": (_NUM, False, -20.0, None), "high_c": (_NUM, False, 60.0, None),
+                "ramp_cpm": (_NUM, False, 1.0, _pos), "soak_s": (_NUM, False, 1800.0, _nonneg)},
+    "calibration": {"duration_s": (_NUM, True, None, _pos), "profile": (str, True, None, lambda v: v in PROFILES),
+                    "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
+                    "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean"))},
+    "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position")),
+               "rate_hz": (_NUM, False, 1.0, _pos), "sigma": (_NUM, False, None, _pos),
+               "vertical": (str, False, "free", lambda v: v in ("free", "hold"))},
+    "compensation": {"variants": (list, True, None, lambda v: len(v) > 0 and all(x in VARIANTS for x in v)
+                                  and len(set(v)) == len(v)),
+                     "method": (str, False, "uniform", lambda v: v in ("uniform", "ols")),
+                     "centers": (int, False, 4, _pos), "affine": (bool, False, False, None),
+                     "rho": (_NUM, False, 0.01, lambda v: 0 < v < 1)},
+    "ekf": {"residual_sigma_dph": (_NUM, False, None, _pos), "bias_tau_s": (_NUM, False, 1800.0, _pos),
+            "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg)},
+}
+_OPTIONAL_SECTIONS = {"ekf"}
+_HINT = {
+    "run": "duration_s, imu_rate_hz, seed", "thermal": "profile, ambient_c",
+    "calibration": "duration_s, profile, ambient_c",
+}
+
+
+def _type_name(t):
+    if isinstance(t, tuple):
+        return "a number"
+    return {str: "a string", bool: "true/false", int: "an integer", list: "a list"}[t]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: ``cfg[section][key]`` with every default filled in."""
+
+    cfg: dict
+    name: str = "scenario"
+
+    def __getitem__(self, k):
+        return self.cfg[k]
+
+    def with_seed(self, seed):
+        """The same scenario with another ``run.seed``."""
+        cfg = {k: dict(v) for k, v in self.cfg.items()}
+        cfg["run"]["seed"] = int(seed)
+        return Scenario(cfg, self.name)
+
+    def shortened(self, duration_s=None, calibration_s=None, imu_rate_hz=None):
+        """A shorter/cheaper copy (tests, notebooks' fast mode)."""
+        cfg = {k: dict(v) for k, v in self.cfg.items()}
+        if duration_s:
+            cfg["run"]["duration_s"] = float(duration_s)
+        if calibration_s:
+            cfg["calibration"]["duration_s"] = float(calibration_s)
+        if imu_rate_hz:
+            cfg["run"]["imu_rate_hz"] = float(imu_rate_hz)
+        return parse_scenario(cfg, self.name)
+
+
+def parse_scenario(d, name="scenario"):
+    """Validate a scenario dict (as read from TOML); raise :class:`ScenarioError` on the first problem."""
+    if not isinstance(d, dict):
+        raise ScenarioError(f"{name}: expected a table of sections")
+    out = {}
+    for sec in d:
+        if sec not in SCHEMA:
+            near = difflib.get_close_matches(sec, SCHEMA, n=1)
+            raise ScenarioError(f"{name}: unknown section [{sec}]" + (f"; did you mean [{near[0]}]?" if near else ""))
+    for sec, keys in SCHEMA.items():
+        raw = d.get(sec)
+        if raw is None:
+            if sec in _OPTIONAL_SECTIONS:
+                raw = {}
+            else:
+                raise ScenarioError(f"{name}: missing section [{sec}]")
+        if not isinstance(raw, dict):
+            raise ScenarioError(f"{name}: [{sec}] must be a table")
+        for k in raw:
+            if k not in keys:
+                near = difflib.get_close_matches(k, keys, n=1)
+                raise ScenarioError(f"{name}: unknown key {sec}.{k}" + (f"; did you mean {sec}.{near[0]}?" if near
+                                                                         else f" (known: {', '.join(keys)})"))
+        sec_out = {}
+        for k, (typ, req, default, check) in keys.items():
+            if k not in raw or (raw[k] is None and default is None and not req):
+                if req:
+                    raise ScenarioError(f"{name}: missing required key {sec}.{k}")
+                sec_out[k] = list(default) if isinstance(default, list) else default
+                continue
+            v = raw[k]
+            ok = isinstance(v, typ) and not (typ is not bool and isinstance(v, bool))
+            if not ok:
+                raise ScenarioError(f"{name}: {sec}.{k} must be {_type_name(typ)}, got {v!r}")
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ScenarioError(f"{name}: {sec}.{k} must be finite, got {v!r}")
+            if check is not None and not check(v):
+                raise ScenarioError(f"{name}: {sec}.{k} = {v!r} is not a possible value")
+            sec_out[k] = float(v) if isinstance(typ, tuple) else v
+        out[sec] = sec_out
+    # cross-field checks
+    run = out["run"]
+    n = run["duration_s"] * run["imu_rate_hz"]
+    if abs(n - round(n)) > 1e-6:
+        raise ScenarioError(f"{name}: run.duration_s × run.imu_rate_hz must be a whole number of samples")
+    ar = out["aiding"]["rate_hz"]
+    if abs(run["imu_rate_hz"] / ar - round(run["imu_rate_hz"] / ar)) > 1e-9:
+        raise ScenarioError(f"{name}: run.imu_rate_hz ({run['imu_rate_hz']:g}) must be a multiple of aiding.rate_hz "
+                            f"({ar:g})")
+    if run["duration_s"] * ar < 2:
+        raise ScenarioError(f"{name}: run.duration_s is shorter than two aiding epochs")
+    filt = [v for v in out["compensation"]["variants"] if v.endswith("ekf")]
+    if filt and out["aiding"]["kind"] == "none":
+        raise ScenarioError(f"{name}: variants {filt} need a filter but aiding.kind = 'none'")
+    if out["trajectory"]["kind"] == "manoeuvre" and out["aiding"]["kind"] == "zupt":
+        raise ScenarioError(f"{name}: aiding.kind = 'zupt' needs a static trajectory")
+    if out["thermal"]["profile"] == "chamber" and out["thermal"]["low_c"] >= out["thermal"]["high_c"]:
+        raise ScenarioError(f"{name}: thermal.low_c must be below thermal.high_c")
+    if out["calibration"]["profile"] == "constant":
+        raise ScenarioError(f"{name}: calibration.profile = 'constant' has no temperature range to fit")
+    if out["aiding"]["sigma"] is None:
+        out["aiding"]["sigma"] = 0.01 if out["aiding"]["kind"] == "zupt" else 0.5
+    return Scenario(out, name)
+
+
+def load_scenario(path):
+    """Read and validate a scenario TOML file (standard-library ``tomllib``)."""
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            d = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p}: not valid TOML ({e})") from None
+    except OSError as e:
+        raise ScenarioError(f"{p}: cannot read ({e.strerror})") from None
+    return parse_scenario(d, name=p.name)
+
+
+# ---------------------------------------------------------------------------- running
+@dataclass(frozen=True)
+class VariantResult:
+    """Series (1 per aiding epoch) and summary of one variant."""
+
+    name: str
+    t_s: np.ndarray
+    att_err_deg: np.ndarray
+    pos_err_m: np.ndarray
+    gyro_bias_true_dph: np.ndarray
+    gyro_thermal_true_dph: np.ndarray
+    gyro_bias_est_dph: np.ndarray
+    summary: dict
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """Everything a scenario produced.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    variants : dict of str → VariantResult
+    rbf : dict
+        ``train_nmse`` (3,), ``drift_reduction`` (3,) and the fitted models.
+    thermal : dict of arrays
+        1 Hz coil, housing, sensor and ambient temperatures of the test run.
+    """
+
+    scenario: Scenario
+    variants: dict
+    rbf: dict
+    thermal: dict = field(default_factory=dict)
+
+    def summary(self):
+        """The ``summary.json`` content."""
+        out = {"scenario": self.scenario.name, "seed": self.scenario["run"]["seed"],
+               "variants": list(self.variants)}
+        for k, v in self.variants.items():
+            out[k] = dict(v.summary)
+        if self.rbf:
+            # the 'rbf' key holds the rbf variant's errors (if run) and the model's figures
+            out.setdefault("rbf", {}).update(train_nmse=_xyz(self.rbf["train_nmse"]),
+                                             drift_reduction=_xyz(self.rbf["drift_reduction"]))
+            if "rate_train_nmse" in self.rbf:
+                out["rbf"]["rate_input"] = {"train_nmse": _xyz(self.rbf["rate_train_nmse"]),
+                                            "drift_reduction": _xyz(self.rbf["rate_drift_reduction"])}
+        return out
+
+
+def _xyz(v):
+    return {a: float(x) for a, x in zip("xyz", v, strict=True)}
+
+
+def _stats3(a, names):
+    st = error_stats(a)
+    return {n: {k: float(st[k][i]) for k in ("rms", "max", "final")} for i, n in enumerate(names)}
+
+
+def _trajectory(scn, duration_s):
+    run, site, tr = scn["run"], scn["site"], scn["trajectory"]
+    if tr["kind"] == "static":
+        return tj.static(duration_s, run["imu_rate_hz"], site["latitude_deg"], site["longitude_deg"],
+                         site["height_m"], (tr["roll_deg"], tr["pitch_deg"], tr["heading_deg"]))
+    segs = tj.LAND_VEHICLE if tr["segments"] == "land_vehicle" else tj.TURNTABLE
+    return tj.manoeuvre(segs, duration_s, run["imu_rate_hz"], site["latitude_deg"], site["longitude_deg"],
+                        site["height_m"], tr["heading_deg"])
+
+
+def _profile(sec):
+    return ThermalProfile(sec["profile"], sec["ambient_c"], low_c=sec.get("low_c", -20.0),
+                          high_c=sec.get("high_c", 60.0), ramp_cpm=sec.get("ramp_cpm", 1.0),
+                          soak_s=sec.get("soak_s", 1800.0))
+
+
+def _ekf_config(scn, spec, residual):
+    """Filter tuning from the IMU specification: the whole bias for 'ekf', the RBF residual for 'rbf+ekf'."""
+    imu, e = scn["imu"], scn["ekf"]
+    noise = imu["noise"]
+    # a 15 °C warm-up moves the bias by about k1·15 °C: that is what the filter alone must track
+    thermal_span = (15.0 * np.abs(np.asarray(spec.gyro_k1_dph_per_c)).max()) if imu["thermal"] else 0.0
+    added = np.abs(np.asarray(imu["gyro_bias_dph"])).max()
+    turn_on = spec.gyro_turn_on_dph if noise else 0.0
+    bi = spec.gyro_bi_dph if noise else 0.0
+    if residual:
+        sig = e["residual_sigma_dph"] or math.hypot(0.15 * thermal_span, 1.5 * turn_on, bi, 0.1 * added, 1e-4)
+    else:
+        sig = math.hypot(thermal_span, turn_on, bi, added, 1e-4)
+    return EKFConfig(
+        gyro_arw=max(spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, 1e-9) if noise else 1e-9,
+        accel_vrw=max(spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS, 1e-7) if noise else 1e-7,
+        gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(e["bias_tau_s"],) * 3,
+        accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
+                                         np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
+        pos_sigma_m=0.01, vel_sigma_mps=0.001, att_sigma_rad=(1e-5, 1e-5, 1e-5),
+    )
+
+
+def calibrate(scn):
+    """Fit the RBF model(s) on the calibration run; returns (models dict, calibration LabRecord)."""
+    run, site, cal, comp, imu = scn["run"], scn["site"], scn["calibration"], scn["compensation"], scn["imu"]
+    rpy = (scn["trajectory"]["roll_deg"], scn["trajectory"]["pitch_deg"], scn["trajectory"]["heading_deg"])
+    # the same unit on the bench: same thermal law, its own turn-on bias and noise (another seed)
+    lab = synthetic_record(cal["profile"], cal["ambient_c"], cal["duration_s"], run["imu_rate_hz"],
+                           grade=imu["grade"], seed=run["seed"] + 7919, lat_deg=site["latitude_deg"],
+                           rpy_deg=rpy, noise=imu["noise"], thermal=True)
+    ref = static_earth_rate_b(site["latitude_deg"], rpy) if cal["reference"] == "earth-rate" else None
+    models = {}
+    kw = dict(method=comp["method"], n_centers=comp["centers"], affine=comp["affine"], rho=comp["rho"])
+    if any(v.startswith("rbf") and "rate" not in v for v in comp["variants"]):
+        models["rbf"] = ThermalBiasModel(**kw).fit(lab.record, reference_rate=ref)
+    if "rbf-rate+ekf" in comp["variants"]:
+        models["rbf-rate"] = ThermalBiasModel(inputs="temperature+rate", **kw).fit(lab.record, reference_rate=ref)
+    return models, lab
+
+
+def _drift_reduction(b_true, f, t_s, window_s=60.0):
+    before = window_average(t_s, b_true - b_true.mean(axis=0), window_s)
+    r = b_true - f
+    after = window_average(t_s, r - r.mean(axis=0), window_s)
+    return np.std(before, axis=0) / np.std(after, axis=0)
+
+
+def run_scenario(scn: Scenario, progress=None):
+    """Run every variant of a scenario.
+
+    Parameters
+    ----------
+    scn : Scenario
+    progress : callable, optional
+        Called with a short label after each stage (the CLI's progress bar).
+
+    Returns
+    -------
+    ScenarioResult
+    """
+    tick = progress or (lambda label: None)
+    run, imu_s, th, aid = scn["run"], scn["imu"], scn["thermal"], scn["aiding"]
+    spec = get_preset(imu_s["grade"])
+    variants = scn["compensation"]["variants"]
+    models, _ = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
+    tick("calibration")
+    duration = run["duration_s"]
+    traj = _trajectory(scn, duration)
+    sol = simulate_thermal(_profile(th), duration)
+    rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
+    reading = sensor_reading(sol, rng=rng_T if imu_s["noise"] else None)
+    results = {}
+    for v in variants:
+        imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
+                            gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]))
+        model = models.get("rbf-rate" if v == "rbf-rate+ekf" else "rbf") if v.startswith("rbf") else None
+        use_ekf = v.endswith("ekf")
+        cfg = _ekf_config(scn, spec, residual=model is not None) if use_ekf else None
+        extra_q = None
+        if use_ekf and model is not None and scn["ekf"]["rate_sigma_dph_per_cpm"] > 0:
+            k = scn["ekf"]["rate_sigma_dph_per_cpm"] * DPH_TO_RPS * 60.0
+            tau = scn["ekf"]["bias_tau_s"]
+            edge = 3 * cfg.gyro_bias_sigma[0]
+
+            def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):
+                return rbf_process_noise(rate, ex, (k,) * 3, (edge,) * 3, tau)
+
+        res = run_closed_loop(traj, imu, sol, reading, model=model, ekf_config=cfg,
+                              aiding=aid["kind"] if use_ekf else "none", aid_rate_hz=aid["rate_hz"],
+                              aid_sigma=aid["sigma"], vertical=aid["vertical"] if use_ekf else "hold",
+                              seed=run["seed"] + 101, ekf_extra_q=extra_q)
+        idx = np.round(res.t_s / traj.dt).astype(int)
+        # Euler-angle errors (what a user reads off the INS), yaw wrapped
+        e = quat_to_euler(_est_quats(res, traj, idx)) - traj.rpy()[idx]
+        e[:, 2] = (e[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        att_deg = np.degrees(e)
+        summ = {"attitude_error_deg": _stats3(att_deg, ("roll", "pitch", "yaw")),
+                "position_error_m": _stats3(res.pos_err, ("north", "east", "down"))}
+        if use_ekf:
+            summ["gyro_bias_error_dph"] = _stats3(res.gyro_bias_err / DPH_TO_RPS, ("x", "y", "z"))
+        results[v] = VariantResult(v, res.t_s, att_deg, res.pos_err, res.gyro_bias_true / DPH_TO_RPS,
+                                   res.gyro_thermal_true / DPH_TO_RPS, res.gyro_bias_est / DPH_TO_RPS, summ)
+        tick(v)
+    rbf = {}
+    if models:
+        any_res = next(iter(results.values()))
+        # drift reduction of the *thermal* drift (the RBF cannot and should not follow bias instability)
+        b_true = any_res.gyro_thermal_true_dph
+        t_T, T = reading
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            for key, m in models.items():
+                f = m.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
+                red = _drift_reduction(b_true, f, any_res.t_s)
+                if key == "rbf":
+                    rbf.update(train_nmse=m.train_nmse_, drift_reduction=red, model=m)
+                else:
+                    rbf.update(rate_train_nmse=m.train_nmse_, rate_drift_reduction=red, rate_model=m)
+    thermal = {"t_s": sol.t_s, "coil_c": sol.coil_c, "housing_c": sol.housing_c,
+               "sensor_c": np.interp(sol.t_s, *reading), "ambient_c": sol.extras["ambient_c"]}
+    return ScenarioResult(scn, results, rbf, thermal)
+
+
+def _est_quats(res, traj, idx):
+    """Estimated attitude at the epochs from ψ and the truth: q_est = q(ψ) ⊗ q_true."""
+    from insthermal.rotation import quat_mult, rotvec_to_quat
+
+    return quat_mult(rotvec_to_quat(res.att_err), traj.q_nb[idx])
