@@ -214,4 +214,5 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         # the filter's bias state is the residual the INS still sees: truth − removed estimate
         prior_err = np.column_stack([pv, pa, b_true - prior_b])
     return ClosedLoopResult(t_s=t_epoch_end, att_err=att, pos_err=pos, vel_err=vel, gyro_bias_true=b_true,
-                            gyro_thermal_true=b_therm, gyro_bias_est=b_est, sigma=sig, prior_err=prior_err, prior_P=prior_P, nis=nis)
+                            gyro_thermal_true=b_therm, gyro_bias_est=b_est, sigma=sig, prior_err=prior_err,
+                            prior_P=prior_P, nis=nis)
