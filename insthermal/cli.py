@@ -6,7 +6,8 @@ Contract (stable)::
                    [--width W] [--rho R] [--inputs temperature|temperature+rate] [--gyro-unit U]
     insthermal compensate RECORD.csv -m MODEL.json -o OUT.csv
     insthermal evaluate RECORD.csv -m MODEL.json [--window-s S] [--json]
-    insthermal demo
+    insthermal simulate SCENARIO.toml -o OUTDIR [--json] [--runs N] [--scheduler ADDRESS]
+    insthermal demo [--runs N] [--scheduler ADDRESS] [--paper]
 
 Exit status 0 on success, 2 on bad input (with one line on stderr naming the problem).
 """
@@ -70,9 +71,26 @@ def build_parser():
     e.add_argument("--json", action="store_true", help="machine-readable output")
     _add_read_opts(e)
 
-    d = sub.add_parser("demo", help="the main job: paper reproduction on synthetic warm-up runs")
-    d.add_argument("--seed", type=int, default=1)
+    sm = sub.add_parser("simulate", help="run a scenario end to end (sim/scenarios/*.toml)")
+    sm.add_argument("scenario", metavar="SCENARIO.toml")
+    sm.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    _add_campaign_opts(sm)
+
+    d = sub.add_parser("demo", help="the main job: the default scenario end to end")
+    d.add_argument("-o", "--output", default="insthermal-out", metavar="OUTDIR")
+    d.add_argument("--paper", action="store_true", help="print the paper reproduction table instead")
+    d.add_argument("--seed", type=int, default=None, help="override the scenario seed")
+    _add_campaign_opts(d)
     return p
+
+
+def _add_campaign_opts(p):
+    p.add_argument("--json", action="store_true", help="print summary.json to stdout instead of the table")
+    p.add_argument("--runs", type=int, default=1, help="N seeds: mean and spread per metric")
+    p.add_argument("--workers", type=int, default=None, help="local processes for --runs (default: all cores)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the campaign on a Dask cluster (needs the 'dask' extra)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def _cmd_fit(a):
@@ -160,19 +178,77 @@ def _cmd_evaluate(a):
     return 0
 
 
-def _cmd_demo(a):
-    # sim is the simulated world shipped beside insthermal; only the demo reaches into it
-    from sim.paper import format_paper_table, reproduce_paper
+def _table(summary):
+    """Variant × roll/pitch/yaw RMS and final error table (arc-minutes)."""
+    lines = [f"{'variant':<14}" + "".join(f"{a + ' rms':>11}{a + ' final':>12}" for a in ("roll", "pitch", "yaw"))
+             + "   [arcmin]"]
+    for v in summary["variants"]:
+        att = summary[v]["attitude_error_deg"]
+        lines.append(f"{v:<14}" + "".join(f"{60 * att[a]['rms']:>11.3f}{60 * att[a]['final']:>12.3f}"
+                                           for a in ("roll", "pitch", "yaw")))
+    if "rbf" in summary and "drift_reduction" in summary["rbf"]:
+        r, n = summary["rbf"]["drift_reduction"], summary["rbf"]["train_nmse"]
+        lines.append("RBF thermal drift reduction on the test run: "
+                     + ", ".join(f"{a} {r[a]:.1f}×" for a in "xyz")
+                     + "; train NMSE " + ", ".join(f"{n[a]:.1e}" for a in "xyz"))
+    if "campaign" in summary:
+        c = summary["campaign"]
+        lines.append(f"mean of {c['runs']} runs (seeds {c['seeds'][0]}–{c['seeds'][-1]}); spread in summary.json")
+    return "\n".join(lines)
 
-    res = reproduce_paper(seed=a.seed)
-    print(format_paper_table(res))
+
+def _simulate(scn, a):
+    # sim is the simulated world shipped beside insthermal; only simulate/demo reach into it
+    from tqdm import tqdm
+
+    from sim.campaign import run_campaign, write_campaign, write_outputs
+    from sim.scenario import run_scenario
+
+    if a.runs < 1:
+        raise ValueError(f"--runs must be at least 1, got {a.runs}")
+    quiet = a.no_progress or a.json
+    if a.runs == 1 and a.scheduler is None:
+        stages = ["calibration"] + list(scn["compensation"]["variants"])
+        with tqdm(total=len(stages), desc=scn.name, disable=quiet, file=sys.stderr) as bar:
+            res = run_scenario(scn, progress=lambda label: (bar.set_postfix_str(label), bar.update()))
+        summary = write_outputs(res, a.output)
+    else:
+        with tqdm(total=a.runs, desc=f"{scn.name} × {a.runs}", disable=quiet, file=sys.stderr) as bar:
+            sums = run_campaign(scn, a.runs, workers=a.workers, scheduler=a.scheduler, progress=bar.update)
+        summary = write_campaign(sums, a.output)
+    if a.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        print(_table(summary))
+        print(f"wrote {a.output}/summary.json, series CSVs and figures")
     return 0
+
+
+def _cmd_simulate(a):
+    from sim.scenario import load_scenario
+
+    return _simulate(load_scenario(a.scenario), a)
+
+
+def _cmd_demo(a):
+    if a.paper:
+        from sim.paper import format_paper_table, reproduce_paper
+
+        print(format_paper_table(reproduce_paper(seed=1 if a.seed is None else a.seed)))
+        return 0
+    from sim.scenario import SCENARIO_DIR, load_scenario
+
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml")
+    if a.seed is not None:
+        scn = scn.with_seed(a.seed)
+    return _simulate(scn, a)
 
 
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     a = build_parser().parse_args(argv)
-    cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate, "demo": _cmd_demo}
+    cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate,
+            "simulate": _cmd_simulate, "demo": _cmd_demo}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)

@@ -68,7 +68,7 @@ PRESETS = {
         gyro_misalign_urad=20.0,
         # ASSUMPTION: 0.3–0.8 °/h peak-to-peak over an 18 °C warm-up, i.e. 60–160× the bias instability
         # (an uncompensated unit: the drift a thermal model is there to remove)
-        gyro_k1_dph_per_c=_V3(0.032, -0.026, 0.040), gyro_k2_dph_per_c2=_V3(-6e-4, 8e-4, 4e-4),
+        gyro_k1_dph_per_c=_V3(0.032, -0.028, 0.040), gyro_k2_dph_per_c2=_V3(-6e-4, -3e-4, 4e-4),
         gyro_kr_dph_per_cpm=_V3(0.10, -0.07, 0.08), gyro_kg_dph_per_c=_V3(0.016, 0.012, -0.02),
         accel_turn_on_ug=25.0, accel_bi_ug=5.0, accel_bi_tau_s=600.0, accel_vrw_mpsph=2.5e-5,
         accel_sf_ppm=10.0, accel_tc_ug_per_c=_V3(1.0, -1.0, 1.5),

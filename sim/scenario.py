@@ -97,7 +97,10 @@ SCHEMA = {
                      "centers": (int, False, 4, _pos), "affine": (bool, False, False, None),
                      "rho": (_NUM, False, 0.01, lambda v: 0 < v < 1)},
     "ekf": {"residual_sigma_dph": (_NUM, False, None, _pos), "bias_tau_s": (_NUM, False, 1800.0, _pos),
-            "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg)},
+            "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg),
+            # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
+            "initial_heading_sigma_deg": (_NUM, False, 0.05, _pos),
+            "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos)},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
 _HINT = {
@@ -303,7 +306,7 @@ def _ekf_config(scn, spec, residual):
     turn_on = spec.gyro_turn_on_dph if noise else 0.0
     bi = spec.gyro_bi_dph if noise else 0.0
     if residual:
-        sig = e["residual_sigma_dph"] or math.hypot(0.15 * thermal_span, 1.5 * turn_on, bi, 0.1 * added, 1e-4)
+        sig = e["residual_sigma_dph"] or math.hypot(0.05 * thermal_span, turn_on, bi, 0.1 * added, 1e-4)
     else:
         sig = math.hypot(thermal_span, turn_on, bi, added, 1e-4)
     return EKFConfig(
@@ -312,7 +315,8 @@ def _ekf_config(scn, spec, residual):
         gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(e["bias_tau_s"],) * 3,
         accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
                                          np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
-        pos_sigma_m=0.01, vel_sigma_mps=0.001, att_sigma_rad=(1e-5, 1e-5, 1e-5),
+        pos_sigma_m=0.01, vel_sigma_mps=0.001,
+        att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2 + (math.radians(e["initial_heading_sigma_deg"]),),
     )
 
 

@@ -1,0 +1,154 @@
+import json
+
+import numpy as np
+import pytest
+
+from insthermal.cli import main
+from insthermal.units import ARCMIN
+from sim.campaign import aggregate, run_campaign
+from sim.scenario import SCENARIO_DIR, ScenarioError, load_scenario, parse_scenario, run_scenario
+
+
+@pytest.fixture(scope="module")
+def default_result():
+    """The demo's scenario at 50 Hz instead of 100 Hz (same durations)."""
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").shortened(imu_rate_hz=50)
+    return run_scenario(scn).summary()
+
+
+def _yaw_rms(s, v):
+    return s[v]["attitude_error_deg"]["yaw"]["rms"]
+
+
+def test_shipped_scenarios_parse():
+    names = sorted(p.name for p in SCENARIO_DIR.glob("*.toml"))
+    assert names == ["free_inertial.toml", "land_vehicle_position.toml", "static_warmup_zupt.toml",
+                     "thermal_chamber.toml"]
+    for p in SCENARIO_DIR.glob("*.toml"):
+        load_scenario(p)
+
+
+def test_default_scenario_shows_the_improvement(default_result):
+    s = default_result
+    red = s["rbf"]["drift_reduction"]
+    assert min(red.values()) >= 10.0, red
+    assert _yaw_rms(s, "rbf") < _yaw_rms(s, "none") / 5
+    for a in ("roll", "pitch"):
+        assert s["rbf"]["attitude_error_deg"][a]["rms"] < s["none"]["attitude_error_deg"][a]["rms"]
+    # the east-gyro drift is unobservable to a stationary filter: the RBF prior is what removes it
+    assert _yaw_rms(s, "rbf+ekf") * 2 <= _yaw_rms(s, "ekf")
+    # the filter estimates the total bias better when the RBF carries the thermal part
+    for ax in "xyz":
+        assert s["rbf+ekf"]["gyro_bias_error_dph"][ax]["rms"] < s["ekf"]["gyro_bias_error_dph"][ax]["rms"]
+
+
+def test_summary_contract_keys(default_result):
+    s = default_result
+    for v in ("none", "rbf", "ekf", "rbf+ekf"):
+        for grp, names in (("attitude_error_deg", ("roll", "pitch", "yaw")),
+                           ("position_error_m", ("north", "east", "down"))):
+            for n in names:
+                assert set(s[v][grp][n]) == {"rms", "max", "final"}
+    for v in ("ekf", "rbf+ekf"):
+        assert set(s[v]["gyro_bias_error_dph"]) == {"x", "y", "z"}
+    assert set(s["rbf"]["train_nmse"]) == {"x", "y", "z"}
+    assert set(s["rbf"]["drift_reduction"]) == {"x", "y", "z"}
+
+
+def _ideal(**over):
+    base = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").cfg
+    cfg = {k: dict(v) for k, v in base.items()}
+    cfg["imu"].update(noise=False, thermal=False)
+    for sec, kv in over.items():
+        cfg[sec].update(kv)
+    return parse_scenario(cfg)
+
+
+def test_closed_form_gyrocompass_heading_through_scenario_api():
+    scn = _ideal(run={"duration_s": 5400.0, "imu_rate_hz": 20.0}, imu={"gyro_bias_dph": [0.0, 0.01, 0.0]},
+                 compensation={"variants": ["none", "ekf"]},
+                 ekf={"bias_tau_s": 1e7, "initial_heading_sigma_deg": 1.0})
+    s = run_scenario(scn).summary()
+    # ZUPT filter: heading settles at ε_E / (Ω_ie cos L) = 2.98′ at 40° for 0.01 °/h
+    assert abs(s["ekf"]["attitude_error_deg"]["yaw"]["final"]) * 60 == pytest.approx(2.98, rel=0.08)
+    # free inertial with a perfect initial heading: an east bias tilts (Schuler) but barely turns heading
+    assert abs(s["none"]["attitude_error_deg"]["yaw"]["rms"]) < 0.5 * abs(s["ekf"]["attitude_error_deg"]["yaw"]["rms"])
+
+
+def test_closed_form_vertical_gyro_drift_through_scenario_api():
+    scn = _ideal(run={"duration_s": 600.0, "imu_rate_hz": 20.0}, imu={"gyro_bias_dph": [0.0, 0.0, 0.1]},
+                 aiding={"kind": "none"}, compensation={"variants": ["none"]})
+    s = run_scenario(scn).summary()
+    # heading error ε_D·t: 0.1 °/h for 10 min → 1.0′
+    assert abs(s["none"]["attitude_error_deg"]["yaw"]["final"]) / ARCMIN * np.radians(1) == pytest.approx(1.0,
+                                                                                                       rel=0.01)
+
+
+@pytest.mark.parametrize("mutate, message", [
+    (lambda c: c["run"].update(durration_s=1), r"unknown key run\.durration_s; did you mean run\.duration_s\?"),
+    (lambda c: c.update(sitee=c.pop("site")), r"unknown section \[sitee\]; did you mean \[site\]\?"),
+    (lambda c: c["run"].pop("imu_rate_hz"), r"missing required key run\.imu_rate_hz"),
+    (lambda c: c["run"].update(duration_s="1h"), r"run\.duration_s must be a number, got '1h'"),
+    (lambda c: c["imu"].update(noise=1), r"imu\.noise must be true/false"),
+    (lambda c: c["site"].update(latitude_deg=95.0), r"site\.latitude_deg = 95\.0 is not a possible value"),
+    (lambda c: c["run"].update(duration_s=-5.0), r"run\.duration_s = -5\.0 is not a possible value"),
+    (lambda c: c["imu"].update(grade="consumer"), r"imu\.grade = 'consumer' is not a possible value"),
+    (lambda c: c["compensation"].update(variants=["none", "kalman"]), r"compensation\.variants"),
+    (lambda c: c["aiding"].update(kind="none"), r"need a filter but aiding\.kind = 'none'"),
+    (lambda c: c["imu"].update(gyro_bias_dph=[1, 2]), r"imu\.gyro_bias_dph"),
+])
+def test_bad_scenarios_fail_before_running(mutate, message):
+    cfg = {k: dict(v) for k, v in load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").cfg.items()}
+    mutate(cfg)
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(cfg)
+
+
+def test_bad_toml_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("[run\nduration_s = 1")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(p)
+
+
+def _small():
+    return _ideal(run={"duration_s": 300.0, "imu_rate_hz": 10.0}, imu={"noise": True, "thermal": True},
+                  calibration={"duration_s": 1800.0}, compensation={"variants": ["none", "rbf+ekf"]})
+
+
+def test_campaign_local_equals_dask_localcluster():
+    distributed = pytest.importorskip("dask.distributed")
+    scn = _small()
+    local = run_campaign(scn, 3, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        remote = run_campaign(scn, 3, scheduler=client)
+    assert local == remote
+    assert [s["seed"] for s in local] == [1, 2, 3]
+    assert local[0] != local[1]  # different seeds, different numbers
+    agg = aggregate(local)
+    yaw = [s["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] for s in local]
+    assert agg["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] == pytest.approx(np.mean(yaw))
+    assert agg["campaign"]["std"]["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] == pytest.approx(np.std(yaw, ddof=1))
+
+
+def test_simulate_cli_writes_outputs(tmp_path, capsys):
+    scn_file = tmp_path / "s.toml"
+    scn_file.write_text((SCENARIO_DIR / "free_inertial.toml").read_text().replace("duration_s = 3600.0",
+                                                                                 "duration_s = 600.0")
+                        .replace("imu_rate_hz = 100.0", "imu_rate_hz = 10.0"))
+    out = tmp_path / "out"
+    assert main(["simulate", str(scn_file), "-o", str(out), "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert s == json.loads((out / "summary.json").read_text())
+    for f in ("series_none.csv", "series_rbf.csv", "thermal.csv", "attitude_errors.png", "gyro_bias.png",
+              "temperature.png"):
+        assert (out / f).stat().st_size > 0
+    header = (out / "series_rbf.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t_s", "roll_err_deg", "pitch_err_deg", "yaw_err_deg"]
+    rows = (out / "series_rbf.csv").read_text().splitlines()
+    assert len(rows) == 1 + 600  # 1 Hz
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scn_file.read_text().replace("[aiding]", "[aidng]"))
+    assert main(["simulate", str(bad), "-o", str(out)]) == 2
+    assert "did you mean [aiding]" in capsys.readouterr().err
