@@ -316,7 +316,8 @@ def _ekf_config(scn, spec, residual):
         accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
                                          np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
         pos_sigma_m=0.01, vel_sigma_mps=0.001,
-        att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2 + (math.radians(e["initial_heading_sigma_deg"]),),
+        att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2
+        + (math.radians(e["initial_heading_sigma_deg"]),),
     )
 
 
