@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench clean notebooks
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=...)"; exit 1; }
@@ -17,10 +17,14 @@ demo: $(STAMP)
 	$(BIN)/insthermal demo
 
 lint: $(STAMP)
-	$(BIN)/ruff check insthermal sim tests benchmarks
+	$(BIN)/ruff check insthermal sim tests benchmarks tools
 
+# the notebooks run top to bottom in their fast mode (INSTHERMAL_FAST=1), under nbmake
 test: $(STAMP) lint
-	$(BIN)/python -m pytest -q
+	INSTHERMAL_FAST=1 $(BIN)/python -m pytest -q tests --nbmake notebooks
+
+notebooks: $(STAMP)
+	$(BIN)/python tools/make_notebooks.py
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
