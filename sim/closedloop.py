@@ -128,8 +128,7 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
     m = int(round(rate / aid_rate_hz))
     if m < 1 or abs(m - rate / aid_rate_hz) > 1e-6 * m:
         raise ValueError(f"IMU rate {rate:g} Hz must be a multiple of the aiding rate {aid_rate_hz:g} Hz")
-    dth_ideal, dv_ideal = traj.increments()
-    n = dth_ideal.shape[0]
+    n = traj.n_steps
     K = n // m
     use_filter = ekf_config is not None and aiding != "none"
     ekf = ResidualBiasEKF(ekf_config) if use_filter else None
@@ -166,11 +165,15 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
     meas_noise = aid_sigma * rng.standard_normal((K, 3))
     per_block = max(1, int(block_s * aid_rate_hz))
     hold = vertical == "hold"
-    for k0 in range(0, K, per_block):
+    # ideal increments are generated block by block too: memory stays bounded on 24 h runs
+    for start, dth_i, dv_i in traj.iter_increments(per_block * m):
+        k0 = start // m
         k1 = min(K, k0 + per_block)
-        sl = slice(k0 * m, k1 * m)
-        t_imu = (np.arange(sl.start, sl.stop) + 0.5) * dt
-        dth_b, dv_b, truth = imu.corrupt(dth_ideal[sl], dv_ideal[sl], dt,
+        if k1 <= k0:
+            break
+        cut = (k1 - k0) * m
+        t_imu = (np.arange(start, start + cut) + 0.5) * dt
+        dth_b, dv_b, truth = imu.corrupt(dth_i[:cut], dv_i[:cut], dt,
                                          thermal_sol.at(t_imu) if imu.thermal else None)
         b_true[k0:k1] = truth.gyro_bias.reshape(k1 - k0, m, 3).mean(axis=1)
         b_therm[k0:k1] = truth.gyro_thermal.reshape(k1 - k0, m, 3).mean(axis=1)

@@ -392,7 +392,7 @@ def run_scenario(scn: Scenario, progress=None):
                               seed=run["seed"] + 101, ekf_extra_q=extra_q)
         idx = np.round(res.t_s / traj.dt).astype(int)
         # Euler-angle errors (what a user reads off the INS), yaw wrapped
-        e = quat_to_euler(_est_quats(res, traj, idx)) - traj.rpy()[idx]
+        e = quat_to_euler(_est_quats(res, traj, idx)) - traj.rpy(idx)
         e[:, 2] = (e[:, 2] + np.pi) % (2 * np.pi) - np.pi
         att_deg = np.degrees(e)
         summ = {"attitude_error_deg": _stats3(att_deg, ("roll", "pitch", "yaw")),

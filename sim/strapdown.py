@@ -162,13 +162,15 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
 
 
 @njit(cache=True)
-def _ideal_increments_kernel(lat, lon, h, v, q, dt, hold_vertical, dth, dv):
+def _ideal_increments_kernel(lat, lon, h, v, q, dt, hold_vertical, k0, dth, dv, prev):
     """Invert the mechanization step exactly: the increments that reproduce the truth.
 
-    lat, lon, h: (N+1,); v: (N+1, 3); q: (N+1, 4). Writes dth, dv: (N, 3).
+    lat, lon, h: (N+1,); v: (N+1, 3); q: (N+1, 4). Writes steps k0 … k0 + len(dth) − 1 into
+    dth, dv: (M, 3); ``prev`` (6,) carries the previous increments in and out (coning/sculling memory).
     """
-    pax = pay = paz = pbx = pby = pbz = 0.0
-    for k in range(dth.shape[0]):
+    pax, pay, paz, pbx, pby, pbz = prev[0], prev[1], prev[2], prev[3], prev[4], prev[5]
+    for i in range(dth.shape[0]):
+        k = k0 + i
         la, hh = lat[k], h[k]
         vn, ve, vd = v[k, 0], v[k, 1], v[k, 2]
         sl, cl, rn, re, g0, s2 = _earth_terms(la)
@@ -203,9 +205,10 @@ def _ideal_increments_kernel(lat, lon, h, v, q, dt, hold_vertical, dth, dv):
         wx, wy, wz = _cross(pbx, pby, pbz, ax, ay, az)
         bx, by, bz = _solve_skew(0.5 * ax + pax / 12.0, 0.5 * ay + pay / 12.0, 0.5 * az + paz / 12.0,
                                  ux - wx / 12.0, uy - wy / 12.0, uz - wz / 12.0)
-        dth[k, 0], dth[k, 1], dth[k, 2] = ax, ay, az
-        dv[k, 0], dv[k, 1], dv[k, 2] = bx, by, bz
+        dth[i, 0], dth[i, 1], dth[i, 2] = ax, ay, az
+        dv[i, 0], dv[i, 1], dv[i, 2] = bx, by, bz
         pax, pay, paz, pbx, pby, pbz = ax, ay, az, bx, by, bz
+    prev[0], prev[1], prev[2], prev[3], prev[4], prev[5] = pax, pay, paz, pbx, pby, pbz
 
 
 @njit(cache=True)

@@ -111,9 +111,9 @@ class Trajectory:
     def t_s(self):
         return np.arange(self.lat.size) * self.dt
 
-    def rpy(self):
-        """Roll, pitch, yaw (rad), shape (N+1, 3)."""
-        return quat_to_euler(self.q_nb)
+    def rpy(self, idx=None):
+        """Roll, pitch, yaw (rad), shape (N+1, 3), or at the epochs ``idx``."""
+        return quat_to_euler(self.q_nb if idx is None else self.q_nb[idx])
 
     def initial_state(self):
         """NavState at epoch 0."""
@@ -125,8 +125,20 @@ class Trajectory:
         n = self.n_steps
         dth, dv = np.empty((n, 3)), np.empty((n, 3))
         _ideal_increments_kernel(self.lat, self.lon, self.h, self.v_n, self.q_nb, self.dt,
-                                 self.vertical == "hold", dth, dv)
+                                 self.vertical == "hold", 0, dth, dv, np.zeros(6))
         return dth, dv
+
+    def iter_increments(self, block_steps):
+        """Yield ``(start, Δθ, Δv)`` blocks of at most ``block_steps`` steps (bounded memory for long runs)."""
+        if int(block_steps) != block_steps or block_steps < 1:
+            raise ValueError(f"`block_steps` must be a positive integer, got {block_steps!r}")
+        prev = np.zeros(6)
+        for k0 in range(0, self.n_steps, int(block_steps)):
+            m = min(int(block_steps), self.n_steps - k0)
+            dth, dv = np.empty((m, 3)), np.empty((m, 3))
+            _ideal_increments_kernel(self.lat, self.lon, self.h, self.v_n, self.q_nb, self.dt,
+                                     self.vertical == "hold", k0, dth, dv, prev)
+            yield k0, dth, dv
 
 
 def _check_common(duration_s, rate_hz, lat_deg):
@@ -145,13 +157,17 @@ def static(duration_s, rate_hz, lat_deg, lon_deg=0.0, h_m=0.0, rpy_deg=(0.0, 0.0
     Returns
     -------
     Trajectory
-        N = duration_s·rate_hz steps. (For very long static runs use
-        :func:`static_increments`, which does not store the constant truth.)
+        N = duration_s·rate_hz steps. The constant truth is stored as read-only broadcast
+        views (no memory per epoch), so a 24 h, 100 Hz static run costs nothing to hold.
     """
     n, dt = _check_common(duration_s, rate_hz, lat_deg)
     q = euler_to_quat(np.asarray(rpy_deg, dtype=float) * DEG)
-    return Trajectory(dt, np.full(n + 1, lat_deg * DEG), np.full(n + 1, lon_deg * DEG), np.full(n + 1, float(h_m)),
-                      np.zeros((n + 1, 3)), np.tile(q, (n + 1, 1)))
+
+    def const(v, shape):
+        return np.broadcast_to(np.asarray(v, dtype=float), shape)
+
+    return Trajectory(dt, const(lat_deg * DEG, (n + 1,)), const(lon_deg * DEG, (n + 1,)), const(h_m, (n + 1,)),
+                      const(np.zeros(3), (n + 1, 3)), const(q, (n + 1, 4)))
 
 
 def static_increments(rate_hz, lat_deg, h_m=0.0, rpy_deg=(0.0, 0.0, 0.0)):
