@@ -40,7 +40,7 @@ def best_of(fn, n=3):
 
 def main():
     ThermalBiasModel(method="ols", rho=1e-4).fit(one_hz_record(600, profile="warmup"))  # JIT warm-up
-    print("3-axis OLS fit (rho=1e-4, max 30 centres, 150 candidates)")
+    print("3-axis OLS fit (rho=1e-4, max 30 centres, 100 candidates)")
     for n in (7200, 86400):
         rec = one_hz_record(n - 1)
         t, m = best_of(lambda rec=rec: ThermalBiasModel(method="ols", rho=1e-4).fit(rec))

@@ -258,12 +258,14 @@ class ThermalBiasModel:
                     w = w_new
                     net.fit(Xn, Yn[:, ax], groups=groups, sample_weight=w, candidates=cands)
                 self.downweighted_[ax] = int(np.sum(w < 1.0)) if w is not None else 0
-            res = Yn[:, ax] - net.predict(Xn, groups=groups)
+            fit_g = net.predict(Xn, groups=groups)
+            res = Yn[:, ax] - fit_g
             self.train_nmse_[ax] = float(np.mean(res**2 if w is None else res[w >= 1.0] ** 2))
             if reference_rate is None:
-                # drift relative to the run level: the prediction has zero mean over the training data
-                net.bias_ -= float(np.mean(net.predict(Xn)))
-                net.bias_ -= self.y_mid_[ax] / self.y_half_[ax]
+                # drift relative to the run level: the prediction (w0 in place of the run offsets) has zero
+                # mean over the training data
+                mean_pred = float(np.mean(fit_g - net.group_offsets_[groups])) + net.bias_
+                net.bias_ -= mean_pred + self.y_mid_[ax] / self.y_half_[ax]
             self.nets_.append(net)
         self.enabled_ = np.ones(3, dtype=bool)
         self.reference_ = "given" if ref is not None else "run-mean"

@@ -36,13 +36,26 @@ from numba import njit, prange
 __all__ = ["gaussian_design", "ols_forward_select", "RBFNetwork"]
 
 
+@njit(cache=True)
+def _gaussian_design_serial(x, centers, inv2b2):
+    out = np.empty((x.shape[0], centers.shape[0]))
+    dim = x.shape[1]
+    for i in range(x.shape[0]):
+        for j in range(centers.shape[0]):
+            s = 0.0
+            for k in range(dim):
+                t = x[i, k] - centers[j, k]
+                s += t * t
+            out[i, j] = math.exp(-s * inv2b2[j])
+    return out
+
+
 @njit(cache=True, parallel=True)
-def _gaussian_design_kernel(x, centers, inv2b2):
-    n, dim = x.shape
-    m = centers.shape[0]
-    out = np.empty((n, m))
-    for i in prange(n):
-        for j in range(m):
+def _gaussian_design_parallel(x, centers, inv2b2):
+    out = np.empty((x.shape[0], centers.shape[0]))
+    dim = x.shape[1]
+    for i in prange(x.shape[0]):
+        for j in range(centers.shape[0]):
             s = 0.0
             for k in range(dim):
                 t = x[i, k] - centers[j, k]
@@ -70,7 +83,9 @@ def gaussian_design(x, centers, widths):
     x = np.ascontiguousarray(x, dtype=float)
     c = np.ascontiguousarray(centers, dtype=float).reshape(-1, x.shape[1])
     inv = 1.0 / (2.0 * np.asarray(widths, dtype=float) ** 2)
-    return _gaussian_design_kernel(x, c, np.ascontiguousarray(inv))
+    # threads pay off only on large designs (OLS candidates on long records); small ones stay serial
+    kernel = _gaussian_design_parallel if x.shape[0] * c.shape[0] > 500_000 else _gaussian_design_serial
+    return kernel(x, c, np.ascontiguousarray(inv))
 
 
 def ols_forward_select(P, d, rho, max_terms, forced=None):
@@ -219,7 +234,7 @@ class RBFNetwork:
     """
 
     def __init__(self, method="uniform", n_centers=4, width=None, rho=0.01, max_centers=30,
-                 max_candidates=150, affine=False):
+                 max_candidates=100, affine=False):
         self.method = method
         self.n_centers = n_centers
         self.width = width
@@ -232,8 +247,9 @@ class RBFNetwork:
     def _check_params(self):
         if self.method not in ("uniform", "ols"):
             raise ValueError(f"`method` must be 'uniform' or 'ols', got {self.method!r}")
-        if self.method == "uniform" and (int(self.n_centers) != self.n_centers or self.n_centers < 1):
-            raise ValueError(f"`n_centers` must be a positive integer, got {self.n_centers!r}")
+        if self.method == "uniform" and (int(self.n_centers) != self.n_centers or self.n_centers < 0
+                                         or (self.n_centers == 0 and not self.affine)):
+            raise ValueError(f"`n_centers` must be a positive integer (0 only with affine=True), got {self.n_centers!r}")
         if self.width is not None and not (np.isfinite(self.width) and self.width > 0):
             raise ValueError(f"`width` must be a positive finite number, got {self.width!r}")
         if not (0.0 < self.rho < 1.0):
@@ -332,6 +348,8 @@ class RBFNetwork:
                 c = x[np.argsort(x[:, 0])][idx]
             beta = self.width if self.width is not None else (
                 float(np.mean(span)) / (m - 1) if m > 1 else float(np.mean(span)))
+            if m == 0:  # purely affine: no Gaussian terms
+                c = np.zeros((0, x.shape[1]))
             widths = np.full(m, beta)
             Phi = gaussian_design(x, c, widths)
             D = np.hstack([Fz, Phi])
@@ -403,10 +421,10 @@ class RBFNetwork:
     def from_dict(cls, d, where="network"):
         """Rebuild a fitted network from :meth:`to_dict` output, validating every field."""
         try:
-            c = np.asarray(d["centers"], dtype=float)
+            a = np.asarray(d["affine"], dtype=float)
+            c = np.asarray(d["centers"], dtype=float).reshape(-1, a.size)
             w = np.asarray(d["widths"], dtype=float)
             wt = np.asarray(d["weights"], dtype=float)
-            a = np.asarray(d["affine"], dtype=float)
             b = float(d["bias"])
             go = np.asarray(d.get("group_offsets", [b]), dtype=float)
             err = np.asarray(d.get("err", []), dtype=float)

@@ -1,0 +1,285 @@
+"""Model selection that does no harm: per-axis choice of the thermal model family by validation.
+
+Real records are messy and a compensation that looks good on its training run can make the
+drift worse on the next run. Given several calibration runs, every candidate family is scored
+by **leave-one-run-out** validation; given one run, by **blocked time-series** validation
+(contiguous blocks held out in turn — never random shuffles of correlated samples). The score
+is the mean square of the 60 s-averaged residual drift on the held-out data. Per axis the best
+family wins, unless it does not beat "no compensation" by a clear margin: an axis whose drift
+does not repeat across runs is left uncompensated, and the report says so.
+
+Families: ``affine`` (linear in T), ``rbf-N`` (N uniform centres, width factor w, clamped
+outside the range), ``rbf-N+affine`` (linear tail, evaluated as is outside the range), each
+with or without the temperature-rate input. Holding out the first or last block of a warm-up
+is holding out the ends of the temperature range, so the choice between clamping and an
+affine tail is made by validation too.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from insthermal.model import ExtrapolationWarning, ThermalBiasModel
+from insthermal.records import ThermalRecord, block_average
+
+__all__ = ["DEFAULT_FAMILIES", "select_model", "SelectedModel", "load_model"]
+
+_KIND = "insthermal.SelectedModel"
+
+
+def _families(rate=True):
+    fam = [{"label": "affine", "n_centers": 0, "affine": True, "extrapolation": "network"}]
+    for n in (3, 4, 6):
+        for w in (0.7, 1.0, 1.5):
+            fam.append({"label": f"rbf-{n} w{w:g}", "n_centers": n, "width_factor": w, "extrapolation": "clamp"})
+            fam.append({"label": f"rbf-{n}+affine w{w:g}", "n_centers": n, "width_factor": w, "affine": True,
+                        "extrapolation": "network"})
+    out = []
+    for f in fam:
+        out.append({**f, "inputs": "temperature"})
+        if rate:
+            out.append({**f, "label": f["label"] + " +rate", "inputs": "temperature+rate"})
+    return out
+
+
+DEFAULT_FAMILIES = _families()
+
+
+def _model(fam, base):
+    kw = {k: v for k, v in base.items()}
+    kw.update(inputs=fam["inputs"], n_centers=fam["n_centers"], affine=fam.get("affine", False),
+              extrapolation=fam["extrapolation"], method="uniform")
+    n = fam["n_centers"]
+    # width in normalised units: the factor times the centre spacing 2/(n − 1)
+    kw["width"] = fam["width_factor"] * 2.0 / max(n - 1, 1) if n > 0 else None
+    return ThermalBiasModel(**kw)
+
+
+def _score(model, rec, ref, offset_from=None, window_s=60.0):
+    """Mean square (per axis) of window-averaged residual drift; offset from the held-out data or given."""
+    X, g, t = model.training_data(rec)
+    if ref is not None:
+        g = g - ref
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        f = model.predict(X[:, 0], temp_rate_cps=X[:, 1] if X.shape[1] > 1 else None)
+    r = g - f
+    r = r - (r.mean(axis=0) if offset_from is None else offset_from)
+    k = np.floor((t - t[0]) / window_s).astype(int)
+    cnt = np.bincount(k)
+    ok = cnt > 0
+    w = np.column_stack([np.bincount(k, weights=r[:, i])[ok] / cnt[ok] for i in range(3)])
+    return np.mean(w**2, axis=0), (g - f).mean(axis=0)
+
+
+def _splits(records, folds):
+    """(train records, test record, same_run) triples: leave-one-run-out, or blocked folds of one run."""
+    if len(records) > 1:
+        for i in range(len(records)):
+            yield [r for j, r in enumerate(records) if j != i], records[i], False
+        return
+    r = records[0]
+    edges = np.linspace(r.t_s[0], r.t_s[-1] + 1e-9, folds + 1)
+    for i in range(folds):
+        test = (r.t_s >= edges[i]) & (r.t_s < edges[i + 1])
+        yield [r.select(~test)], r.select(test), True
+
+
+def _averaged(rec, period_s):
+    t, T, g = block_average(rec.t_s, rec.temp_c, rec.gyro, period_s)
+    return ThermalRecord(t, T, g, name=rec.name, gyro_unit=rec.gyro_unit)
+
+
+@dataclass
+class SelectedModel:
+    """One chosen :class:`ThermalBiasModel` per axis (or none); the same interface as a single model.
+
+    Attributes
+    ----------
+    models : list of ThermalBiasModel or None, length 3
+    report : dict
+        Per axis: chosen family, validation scores, and why.
+    """
+
+    models: list
+    report: dict
+
+    @property
+    def enabled_(self):
+        return np.array([m is not None for m in self.models])
+
+    @property
+    def _any(self):
+        return next((m for m in self.models if m is not None), None)
+
+    @property
+    def x_lo_(self):
+        return np.array([min(m.x_lo_[0] for m in self.models if m is not None)]) if self._any else np.array([np.nan])
+
+    @property
+    def x_hi_(self):
+        return np.array([max(m.x_hi_[0] for m in self.models if m is not None)]) if self._any else np.array([np.nan])
+
+    @property
+    def train_nmse_(self):
+        return np.array([m.train_nmse_[i] if m is not None else np.nan for i, m in enumerate(self.models)])
+
+    @property
+    def nets_(self):
+        return [m.nets_[i] if m is not None else None for i, m in enumerate(self.models)]
+
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False):
+        """Bias (N, 3) rad/s from each axis's own model (0 where none); flags where any axis extrapolates."""
+        T = np.asarray(temp_c, dtype=float)
+        out = np.zeros((T.size, 3))
+        flags = np.zeros(T.size, dtype=bool)
+        for i, m in enumerate(self.models):
+            if m is None:
+                continue
+            b, f = m.predict(T, t_s, temp_rate_cps, return_extrapolated=True)
+            out[:, i] = b[:, i]
+            flags |= f
+        return (out, flags) if return_extrapolated else out
+
+    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
+        """``ω − f(T)`` with each axis's model, (N, 3) rad/s."""
+        g = np.asarray(gyro, dtype=float)
+        if g.shape != (np.shape(temp_c)[0], 3):
+            raise ValueError(f"`gyro` must have shape ({np.shape(temp_c)[0]}, 3), got {g.shape}")
+        return g - self.predict(temp_c, t_s, temp_rate_cps)
+
+    def to_dict(self):
+        return {"format_version": 1, "kind": _KIND, "report": self.report,
+                "axes": [None if m is None else m.to_dict() for m in self.models]}
+
+    def save(self, path):
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
+
+    @classmethod
+    def from_dict(cls, d, where="model"):
+        if d.get("format_version") != 1:
+            raise ValueError(f"{where}: unsupported format_version {d.get('format_version')!r}")
+        axes = d.get("axes")
+        if not isinstance(axes, list) or len(axes) != 3:
+            raise ValueError(f"{where}: `axes` must list 3 axes")
+        models = [None if a is None else ThermalBiasModel.from_dict(a, where=f"{where}: axis {i}")
+                  for i, a in enumerate(axes)]
+        return cls(models, d.get("report", {}))
+
+
+def load_model(path):
+    """Load a model file written by ``insthermal fit`` (single or selected per axis); never a pickle."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            d = json.load(fh)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"model file {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"model file {path}: not a text JSON file") from None
+    if isinstance(d, dict) and d.get("kind") == _KIND:
+        return SelectedModel.from_dict(d, where=f"model file {path}")
+    return ThermalBiasModel.from_dict(d, where=f"model file {path}")
+
+
+def select_model(records, reference_rate=None, families=None, folds=5, margin=0.8, window_s=60.0, **base):
+    """Choose, per axis, the family with the best held-out drift — or none.
+
+    Parameters
+    ----------
+    records : ThermalRecord or sequence of ThermalRecord
+        Calibration runs. Several: leave-one-run-out; one: ``folds`` contiguous blocks.
+    reference_rate : array_like (3,), optional
+        Known true rate to subtract (rad/s).
+    families : list of dict, optional
+        Candidates (default :data:`DEFAULT_FAMILIES`).
+    folds : int
+        Blocks for a single run (≥ 2).
+    margin : float
+        An axis is compensated only if the best validation score is below ``margin`` times
+        that of no compensation (mean-square ratio; 0.8 ≈ 11 % lower drift RMS).
+    window_s : float
+        Averaging window of the drift score, s.
+    **base
+        Other :class:`ThermalBiasModel` parameters (robust, median_window, average_s, ...).
+
+    Returns
+    -------
+    SelectedModel
+    """
+    if isinstance(records, ThermalRecord):
+        records = [records]
+    records = list(records)
+    if not records:
+        raise ValueError("`records` must not be empty")
+    if int(folds) != folds or folds < 2:
+        raise ValueError(f"`folds` must be an integer ≥ 2, got {folds!r}")
+    fams = families or DEFAULT_FAMILIES
+    # average once (every candidate fit would repeat it): 1 s blocks of the raw records
+    avg_s = base.get("average_s", 1.0)
+    records = [_averaged(r, avg_s) for r in records]
+    base = {**base, "average_s": avg_s}
+    ref = None if reference_rate is None else np.asarray(reference_rate, dtype=float)
+    none_score = np.zeros(3)
+    scores = np.full((len(fams), 3), np.inf)
+    splits = list(_splits(records, int(folds)))
+    for train, test, same_run in splits:
+        # no compensation: the drift itself (around the level of the held-out data, or of its own run)
+        probe = ThermalBiasModel(**base)
+        X, g, t = probe.training_data(test)
+        if ref is not None:
+            g = g - ref
+        off = None
+        if same_run:
+            _, g_tr, _ = probe.training_data(train[0])
+            off = (g_tr - (ref if ref is not None else 0)).mean(axis=0)
+        r = g - (g.mean(axis=0) if off is None else off)
+        k = np.floor((t - t[0]) / window_s).astype(int)
+        cnt = np.bincount(k)
+        ok = cnt > 0
+        w = np.column_stack([np.bincount(k, weights=r[:, i])[ok] / cnt[ok] for i in range(3)])
+        none_score += np.mean(w**2, axis=0)
+    for j, fam in enumerate(fams):
+        total = np.zeros(3)
+        try:
+            for train, test, same_run in splits:
+                m = _model(fam, base).fit(train, reference_rate=ref)
+                off = None
+                if same_run:
+                    _, off = _score(m, train[0], ref, None, window_s)
+                s, _ = _score(m, test, ref, off, window_s)
+                total += s
+        except ValueError:  # e.g. too few samples for this family in a fold
+            continue
+        scores[j] = total
+    report = {"validation": "leave-one-run-out" if len(records) > 1 else f"blocked, {folds} folds",
+              "runs": len(records), "score": "RMS of 60 s-averaged held-out drift [deg/h]", "axes": {}}
+    dph = np.pi / 180 / 3600
+    chosen = []
+    for ax in range(3):
+        j = int(np.argmin(scores[:, ax]))
+        best, none = scores[j, ax] / len(splits), none_score[ax] / len(splits)
+        rms_best, rms_none = float(np.sqrt(best) / dph), float(np.sqrt(none) / dph)
+        ok = np.isfinite(best) and best < margin * none
+        chosen.append(j if ok else None)
+        report["axes"]["xyz"[ax]] = {
+            "family": fams[j]["label"] if ok else "none",
+            "held_out_drift_rms_dph": {"uncompensated": rms_none, "best": rms_best},
+            "compensated": bool(ok),
+            "why": ("held-out drift reduced %.1f×" % (rms_none / rms_best)) if ok else
+                   ("not compensated: no family reduces the held-out drift (%.4f → %.4f deg/h); the drift does not "
+                    "repeat across the calibration data" % (rms_none, rms_best)),
+        }
+    models = [None] * 3
+    fitted = {}
+    for ax, j in enumerate(chosen):
+        if j is None:
+            continue
+        if j not in fitted:
+            fitted[j] = _model(fams[j], base).fit(records, reference_rate=ref)
+        models[ax] = fitted[j]
+    return SelectedModel(models, report)
