@@ -249,7 +249,8 @@ class RBFNetwork:
             raise ValueError(f"`method` must be 'uniform' or 'ols', got {self.method!r}")
         if self.method == "uniform" and (int(self.n_centers) != self.n_centers or self.n_centers < 0
                                          or (self.n_centers == 0 and not self.affine)):
-            raise ValueError(f"`n_centers` must be a positive integer (0 only with affine=True), got {self.n_centers!r}")
+            raise ValueError(
+                f"`n_centers` must be a positive integer (0 only with affine=True), got {self.n_centers!r}")
         if self.width is not None and not (np.isfinite(self.width) and self.width > 0):
             raise ValueError(f"`width` must be a positive finite number, got {self.width!r}")
         if not (0.0 < self.rho < 1.0):
