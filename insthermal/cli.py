@@ -22,6 +22,7 @@ import warnings
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
 from insthermal.records import RecordWarning, read_record_csv, write_record_csv
+from insthermal.selection import load_model
 from insthermal.units import GYRO_UNITS, gyro_unit_factor
 
 
@@ -52,10 +53,16 @@ def build_parser():
     f.add_argument("--max-centers", type=int, default=30, help="OLS cap on centres")
     f.add_argument("--inputs", choices=INPUTS, default="temperature")
     f.add_argument("--affine", action="store_true", help="affine tail: extrapolate linearly")
-    f.add_argument("--extrapolation", choices=("clamp", "network"), default="clamp")
+    f.add_argument("--extrapolation", choices=("clamp", "linear", "network"), default="clamp",
+                   help="outside the calibrated range: hold the edge value, continue the edge tangent, or "
+                        "evaluate the network as is")
     f.add_argument("--average-s", type=float, default=1.0, help="block averaging before the fit, s")
     f.add_argument("--robust", choices=("none", "huber"), default="none", help="robust (IRLS) loss")
     f.add_argument("--median-window", type=int, default=0, help="odd median pre-filter length (0 = off)")
+    f.add_argument("--select", choices=("none", "auto"), default="none",
+                   help="auto: choose the model family per axis by leave-one-run-out (several records) or "
+                        "blocked (one record) validation; an axis whose drift does not repeat is not compensated")
+    f.add_argument("--folds", type=int, default=5, help="blocks for --select auto on a single record")
     _add_read_opts(f)
 
     c = sub.add_parser("compensate", help="write a compensated copy of a record")
@@ -95,10 +102,24 @@ def _add_campaign_opts(p):
 
 def _cmd_fit(a):
     recs = [_read(p, a) for p in a.records]
+    robust = None if a.robust == "none" else a.robust
+    if a.select == "auto":
+        from insthermal.selection import select_model
+
+        m = select_model(recs, folds=a.folds, average_s=a.average_s, robust=robust, median_window=a.median_window)
+        m.save(a.output)
+        rep = m.report
+        print(f"model selection ({rep['validation']}, {rep['runs']} record(s)); {rep['score']}:")
+        for ax, r in rep["axes"].items():
+            h = r["held_out_drift_rms_dph"]
+            print(f"  {ax}: {r['family']:<24} held-out drift {h['uncompensated']:.4f} → "
+                  f"{(h['best'] if r['compensated'] else h['uncompensated']):.4f} deg/h  ({r['why']})")
+        print(f"wrote {a.output}")
+        return 0
     m = ThermalBiasModel(method=a.method, n_centers=a.centers, width=a.width, rho=a.rho,
                          max_centers=a.max_centers, inputs=a.inputs, affine=a.affine,
                          average_s=a.average_s, extrapolation=a.extrapolation,
-                         robust=None if a.robust == "none" else a.robust, median_window=a.median_window)
+                         robust=robust, median_window=a.median_window)
     m.fit(recs)
     m.save(a.output)
     ncent = [n.centers_.shape[0] for n in m.nets_]
@@ -121,7 +142,7 @@ def _predict(m, r):
 
 
 def _cmd_compensate(a):
-    m = ThermalBiasModel.load(a.model)
+    m = load_model(a.model)
     r = _read(a.record, a)
     bias, flags = _predict(m, r)
     write_record_csv(a.output, r, gyro=r.gyro - bias,
@@ -141,6 +162,8 @@ def evaluate_record(m, r, window_s=60.0):
     for i, ax in enumerate("xyz"):
         axes[ax] = {
             "compensated": bool(m.enabled_[i]),
+            "model": (m.report["axes"][ax]["family"] if hasattr(m, "report") else
+                      f"{m.method} {m.nets_[i].centers_.shape[0]} centres, {m.inputs}"),
             "drift_std_before_dph": float(before["std"][i] / k),
             "drift_std_after_dph": float(after["std"][i] / k),
             "drift_p2p_before_dph": float(before["p2p"][i] / k),
@@ -160,7 +183,7 @@ def evaluate_record(m, r, window_s=60.0):
 
 
 def _cmd_evaluate(a):
-    m = ThermalBiasModel.load(a.model)
+    m = load_model(a.model)
     r = _read(a.record, a)
     rep = evaluate_record(m, r, a.window_s)
     if a.json:
@@ -172,7 +195,7 @@ def _cmd_evaluate(a):
     print(f"drift of {a.window_s:g} s averages [deg/h]")
     print(f"{'axis':<5}{'std before':>12}{'std after':>11}{'p2p before':>12}{'p2p after':>11}{'reduction':>11}")
     for ax, v in rep["axes"].items():
-        note = "" if v["compensated"] else "  (not compensated: model selection)"
+        note = f"  {v['model']}" if v["compensated"] else "  (not compensated: model selection)"
         print(f"{ax:<5}{v['drift_std_before_dph']:>12.4f}{v['drift_std_after_dph']:>11.4f}"
               f"{v['drift_p2p_before_dph']:>12.4f}{v['drift_p2p_after_dph']:>11.4f}{v['reduction']:>10.1f}×{note}")
     return 0

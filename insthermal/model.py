@@ -28,6 +28,7 @@ __all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS
 
 FORMAT_VERSION = 1
 INPUTS = ("temperature", "temperature+rate")
+EXTRAPOLATIONS = ("clamp", "linear", "network")
 _KIND = "insthermal.ThermalBiasModel"
 
 
@@ -66,9 +67,11 @@ class ThermalBiasModel:
         Block averaging before the fit, s (paper: 1 s).
     rate_window_s : float
         Window of the temperature-rate smoother, s.
-    extrapolation : {'clamp', 'network'}
-        Outside the calibrated range: hold the inputs at the range edge, or evaluate
-        the network as it is (decays to w0 without the affine tail). Both warn.
+    extrapolation : {'clamp', 'linear', 'network'}
+        Outside the calibrated range: hold the inputs at the range edge (``clamp``),
+        continue along the tangent of the fitted curve at the edge (``linear``), or
+        evaluate the network as it is (``network``: decays to w0 without the affine
+        tail). All warn.
     robust : {None, 'huber'}
         Huber IRLS weights in the fit (spikes, handling).
     median_window : int
@@ -116,8 +119,8 @@ class ThermalBiasModel:
     def _check_params(self):
         if self.inputs not in INPUTS:
             raise ValueError(f"`inputs` must be one of {INPUTS}, got {self.inputs!r}")
-        if self.extrapolation not in ("clamp", "network"):
-            raise ValueError(f"`extrapolation` must be 'clamp' or 'network', got {self.extrapolation!r}")
+        if self.extrapolation not in EXTRAPOLATIONS:
+            raise ValueError(f"`extrapolation` must be one of {EXTRAPOLATIONS}, got {self.extrapolation!r}")
         if self.robust not in (None, "huber"):
             raise ValueError(f"`robust` must be None or 'huber', got {self.robust!r}")
         if not (np.isfinite(self.average_s) and self.average_s > 0):
@@ -341,12 +344,33 @@ class ThermalBiasModel:
                 ExtrapolationWarning,
                 stacklevel=2,
             )
-        Xn = self._normalise_x(X, clamp=self.extrapolation == "clamp")
+        Xn = self._normalise_x(X, clamp=False)
         out = np.zeros((X.shape[0], 3))
         for ax in range(3):
             if self.enabled_[ax]:
-                out[:, ax] = (self.nets_[ax].predict(Xn) * self.y_half_[ax]) + self.y_mid_[ax]
+                out[:, ax] = (self._net_out(ax, Xn, flags) * self.y_half_[ax]) + self.y_mid_[ax]
         return (out, flags) if return_extrapolated else out
+
+    def _net_out(self, ax, Xn, flags):
+        """Normalised network output with the chosen extrapolation outside [−1, 1]."""
+        net = self.nets_[ax]
+        if self.extrapolation == "network" or not flags.any():
+            return net.predict(Xn)
+        Xc = np.clip(Xn, -1.0, 1.0)
+        y = net.predict(Xc)
+        if self.extrapolation == "linear":
+            # tangent continuation: the slope of the fitted curve at the edge, by an inward difference
+            h = 1e-4
+            for d in range(Xn.shape[1]):
+                off = Xn[:, d] - Xc[:, d]
+                m = off != 0
+                if m.any():
+                    Xi = Xc[m].copy()
+                    step = -np.sign(off[m]) * h
+                    Xi[:, d] += step
+                    slope = (y[m] - net.predict(Xi)) / (-step)
+                    y[m] += slope * off[m]
+        return y
 
     def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
         """Compensated gyro ``W = ω − f(T)`` (paper), shape (N, 3), same unit as the model (rad/s)."""

@@ -26,6 +26,7 @@ __all__ = [
     "validate_series",
     "block_average",
     "temperature_rate",
+    "find_gaps",
 ]
 
 GYRO_COLUMNS = ("gyro_x", "gyro_y", "gyro_z")
@@ -228,6 +229,11 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     t, T, g, keep = validate_series(t, T, g, name, drop_nonfinite=drop_nonfinite)
     rec = ThermalRecord(t, T, g, name=name, gyro_unit=unit, columns=tuple(header),
                         extra={k: v[keep] for k, v in extra.items()})
+    gaps = find_gaps(rec.t_s)
+    if gaps.size:
+        spans = ", ".join(f"{a:.3f}–{b:.3f} s" for a, b in gaps[:5]) + (" …" if len(gaps) > 5 else "")
+        warnings.warn(f"{name}: {len(gaps)} gap(s) in time_s ({spans}); the fit uses the data on either side",
+                      RecordWarning, stacklevel=2)
     if skip_s is not None or until_s is not None:
         rec = rec.trim(skip_s, until_s)
     return rec
@@ -268,6 +274,22 @@ def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g"):
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(zip(*columns, strict=True))
+
+
+def find_gaps(t_s, factor=5.0):
+    """Spans where the sampling stops: intervals longer than ``factor`` × the median interval.
+
+    Returns
+    -------
+    ndarray, shape (G, 2)
+        Start and end time (s) of each gap.
+    """
+    t = np.asarray(t_s, dtype=float)
+    if t.size < 3:
+        return np.zeros((0, 2))
+    dt = np.diff(t)
+    k = np.flatnonzero(dt > factor * np.median(dt))
+    return np.column_stack([t[k], t[k + 1]])
 
 
 def block_average(t_s, temp_c, gyro, period_s=1.0, min_fill=0.5):

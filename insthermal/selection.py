@@ -8,9 +8,9 @@ is the mean square of the 60 s-averaged residual drift on the held-out data. Per
 family wins, unless it does not beat "no compensation" by a clear margin: an axis whose drift
 does not repeat across runs is left uncompensated, and the report says so.
 
-Families: ``affine`` (linear in T), ``rbf-N`` (N uniform centres, width factor w, clamped
-outside the range), ``rbf-N+affine`` (linear tail, evaluated as is outside the range), each
-with or without the temperature-rate input. Holding out the first or last block of a warm-up
+Families: ``affine`` (linear in T), ``rbf-N`` (N uniform centres, width factor w; outside the
+range clamped, or continued along the edge tangent), ``rbf-N+affine`` (linear tail, evaluated as
+is outside the range), each with or without the temperature-rate input. Holding out the first or last block of a warm-up
 is holding out the ends of the temperature range, so the choice between clamping and an
 affine tail is made by validation too.
 """
@@ -35,7 +35,8 @@ def _families(rate=True):
     fam = [{"label": "affine", "n_centers": 0, "affine": True, "extrapolation": "network"}]
     for n in (3, 4, 6):
         for w in (0.7, 1.0, 1.5):
-            fam.append({"label": f"rbf-{n} w{w:g}", "n_centers": n, "width_factor": w, "extrapolation": "clamp"})
+            for ex in ("clamp", "linear"):
+                fam.append({"label": f"rbf-{n} w{w:g} {ex}", "n_centers": n, "width_factor": w, "extrapolation": ex})
             fam.append({"label": f"rbf-{n}+affine w{w:g}", "n_centers": n, "width_factor": w, "affine": True,
                         "extrapolation": "network"})
     out = []
@@ -186,7 +187,8 @@ def load_model(path):
     return ThermalBiasModel.from_dict(d, where=f"model file {path}")
 
 
-def select_model(records, reference_rate=None, families=None, folds=5, margin=0.8, window_s=60.0, **base):
+def select_model(records, reference_rate=None, families=None, folds=5, margin=0.8, tolerance=1.25, window_s=60.0,
+                 **base):
     """Choose, per axis, the family with the best held-out drift — or none.
 
     Parameters
@@ -202,6 +204,9 @@ def select_model(records, reference_rate=None, families=None, folds=5, margin=0.
     margin : float
         An axis is compensated only if the best validation score is below ``margin`` times
         that of no compensation (mean-square ratio; 0.8 ≈ 11 % lower drift RMS).
+    tolerance : float
+        Among families scoring within this factor of the best (mean square), the simplest is
+        chosen (fewest centres, no tail, no rate input).
     window_s : float
         Averaging window of the drift score, s.
     **base
@@ -243,11 +248,17 @@ def select_model(records, reference_rate=None, families=None, folds=5, margin=0.
         ok = cnt > 0
         w = np.column_stack([np.bincount(k, weights=r[:, i])[ok] / cnt[ok] for i in range(3)])
         none_score += np.mean(w**2, axis=0)
+    cache = {}
     for j, fam in enumerate(fams):
         total = np.zeros(3)
+        key = tuple(sorted((k, v) for k, v in fam.items() if k not in ("label", "extrapolation")))
         try:
-            for train, test, same_run in splits:
-                m = _model(fam, base).fit(train, reference_rate=ref)
+            for s_i, (train, test, same_run) in enumerate(splits):
+                # families that differ only in extrapolation share their fit
+                if (key, s_i) not in cache:
+                    cache[(key, s_i)] = _model(fam, base).fit(train, reference_rate=ref)
+                m = cache[(key, s_i)]
+                m.extrapolation = fam["extrapolation"]
                 off = None
                 if same_run:
                     _, off = _score(m, train[0], ref, None, window_s)
@@ -260,8 +271,14 @@ def select_model(records, reference_rate=None, families=None, folds=5, margin=0.
               "runs": len(records), "score": "RMS of 60 s-averaged held-out drift [deg/h]", "axes": {}}
     dph = np.pi / 180 / 3600
     chosen = []
+    complexity = np.array([f["n_centers"] + (1 if f.get("affine") else 0) + (3 if f["inputs"] != "temperature" else 0)
+                           for f in fams])
     for ax in range(3):
-        j = int(np.argmin(scores[:, ax]))
+        # the simplest family within `tolerance` of the best score: validation on a few runs flatters
+        # flexible models, and the next run may leave the range they were validated on
+        best_all = np.min(scores[:, ax])
+        near = np.flatnonzero(scores[:, ax] <= tolerance * best_all)
+        j = int(near[np.lexsort((scores[near, ax], complexity[near]))[0]]) if near.size else 0
         best, none = scores[j, ax] / len(splits), none_score[ax] / len(splits)
         rms_best, rms_none = float(np.sqrt(best) / dph), float(np.sqrt(none) / dph)
         ok = np.isfinite(best) and best < margin * none
