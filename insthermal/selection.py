@@ -138,12 +138,22 @@ class SelectedModel:
         T = np.asarray(temp_c, dtype=float)
         out = np.zeros((T.size, 3))
         flags = np.zeros(T.size, dtype=bool)
-        for i, m in enumerate(self.models):
-            if m is None:
-                continue
-            b, f = m.predict(T, t_s, temp_rate_cps, return_extrapolated=True)
-            out[:, i] = b[:, i]
-            flags |= f
+        done = {}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)  # one warning below, not one per axis
+            for i, m in enumerate(self.models):
+                if m is None:
+                    continue
+                if id(m) not in done:
+                    done[id(m)] = m.predict(T, t_s, temp_rate_cps, return_extrapolated=True)
+                b, f = done[id(m)]
+                out[:, i] = b[:, i]
+                flags |= f
+        if flags.any():
+            warnings.warn(
+                f"{int(flags.sum())} of {flags.size} samples outside the calibrated range of at least one axis "
+                f"(temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given {T.min():.2f}–{T.max():.2f} °C)",
+                ExtrapolationWarning, stacklevel=2)
         return (out, flags) if return_extrapolated else out
 
     def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
