@@ -215,6 +215,7 @@ class ResidualBiasEKF:
         self.gyro_bias_ = np.zeros(3)
         self.accel_bias_ = np.zeros(3)
         self.t_s = 0.0
+        self.t_last_update_s = -math.inf
         self.n_skipped = 0
         tau = np.asarray(c.gyro_bias_tau_s, dtype=float)
         gm = np.isfinite(tau)
@@ -271,6 +272,20 @@ class ResidualBiasEKF:
         self.kf.P = 0.5 * (P + P.T)
         self.t_s += dt
 
+    def _check_time(self, t_s, name):
+        # a measurement must belong to the filter's current epoch: propagate to it first
+        if t_s is None:
+            return
+        if not math.isfinite(t_s):
+            raise ValueError(f"{name}: `t_s` must be finite, got {t_s!r}")
+        if t_s < self.t_last_update_s - 1e-9:
+            raise ValueError(f"{name}: measurement at t = {t_s:.3f} s is older than the last update "
+                             f"({self.t_last_update_s:.3f} s); updates must come in time order")
+        if abs(t_s - self.t_s) > 1e-6 * max(1.0, abs(self.t_s)):
+            raise ValueError(f"{name}: measurement at t = {t_s:.3f} s but the filter is at {self.t_s:.3f} s; "
+                             "propagate to the measurement time first")
+        self.t_last_update_s = t_s
+
     def _update(self, z, H, R, name):
         z = np.asarray(z, dtype=float).reshape(-1)
         m = z.size
@@ -300,21 +315,27 @@ class ResidualBiasEKF:
             raise ValueError(f"`{name}` must be positive and finite, got {sigma!r}")
         return np.diag(s**2)
 
-    def update_zupt(self, v_n_est, sigma_mps=0.01):
-        """Zero-velocity update: z = v_est − 0 (m/s). Returns :class:`UpdateResult`."""
+    def update_zupt(self, v_n_est, sigma_mps=0.01, t_s=None):
+        """Zero-velocity update: z = v_est − 0 (m/s). Returns :class:`UpdateResult`.
+
+        ``t_s`` (optional) is the measurement time; it must be the filter's time and not older
+        than the previous update (the same holds for every update).
+        """
+        self._check_time(t_s, "ZUPT")
         R = self._sigma3(sigma_mps, "sigma_mps")
         H = np.zeros((3, 15))
         H[:, 3:6] = I3
         return self._update(np.asarray(v_n_est, float), H, R, "ZUPT")
 
-    def update_velocity(self, v_n_est, v_n_meas, sigma_mps):
+    def update_velocity(self, v_n_est, v_n_meas, sigma_mps, t_s=None):
         """Velocity fix: z = v_est − v_meas (m/s)."""
+        self._check_time(t_s, "velocity fix")
         R = self._sigma3(sigma_mps, "sigma_mps")
         H = np.zeros((3, 15))
         H[:, 3:6] = I3
         return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), H, R, "velocity fix")
 
-    def update_position(self, llh_est, llh_meas, sigma_m):
+    def update_position(self, llh_est, llh_meas, sigma_m, t_s=None):
         """Position fix (as from GNSS): z = r_est − r_meas in NED metres.
 
         Parameters
@@ -322,7 +343,10 @@ class ResidualBiasEKF:
         llh_est, llh_meas : array_like (3,)
             Latitude, longitude (rad), height (m).
         sigma_m : float or array_like (3,)
+        t_s : float, optional
+            Measurement time (checked against the filter time).
         """
+        self._check_time(t_s, "position fix")
         R = self._sigma3(sigma_m, "sigma_m")
         a, b = np.asarray(llh_est, float), np.asarray(llh_meas, float)
         if a.shape != (3,) or b.shape != (3,):

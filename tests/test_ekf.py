@@ -138,3 +138,27 @@ def test_24h_run_keeps_covariance_healthy():
     assert np.array_equal(P, np.swapaxes(P, 1, 2))
     assert np.linalg.eigvalsh(P).min() > 0
     assert np.all(r.sigma > 0)
+
+
+def test_updates_in_time_order_and_velocity_fix():
+    f = ResidualBiasEKF()
+    f.propagate(1.0, np.eye(3), np.array([0, 0, -9.8]), 0.7, 0.0, np.zeros(3))
+    u = f.update_velocity(np.array([0.02, 0.0, 0.0]), np.zeros(3), 0.01, t_s=1.0)
+    # the innovation is the velocity difference, its covariance P_vv + R
+    np.testing.assert_allclose(u.innovation, [0.02, 0.0, 0.0])
+    assert u.nis == pytest.approx(u.innovation @ np.linalg.solve(u.S, u.innovation))
+    with pytest.raises(ValueError, match="older than the last update"):
+        f.update_zupt(np.zeros(3), 0.01, t_s=0.5)
+    with pytest.raises(ValueError, match="propagate to the measurement time first"):
+        f.update_zupt(np.zeros(3), 0.01, t_s=2.0)
+
+
+def test_rbf_process_noise_follows_rate_and_extrapolation():
+    from insthermal.ekf import rbf_process_noise
+
+    q0 = rbf_process_noise(0.0, False, (1e-5,) * 3, (1e-7,) * 3, 100.0)
+    np.testing.assert_array_equal(q0, 0.0)
+    q1 = rbf_process_noise(0.01, False, (1e-5,) * 3, (1e-7,) * 3, 100.0)
+    np.testing.assert_allclose(q1, 2 * (1e-7) ** 2 / 100.0)  # σ = k·|dT/dt| = 1e-7 rad/s
+    q2 = rbf_process_noise(-0.01, True, (1e-5,) * 3, (1e-7,) * 3, 100.0)
+    np.testing.assert_allclose(q2, 2 * q1)  # extrapolation adds its σ in quadrature

@@ -98,3 +98,14 @@ def test_temperature_rate_of_a_quantised_ramp():
     T = np.round((20 + 0.5 / 60 * t) / 0.01) * 0.01  # 0.5 °C/min, 0.01 °C steps
     r = temperature_rate(t, T, 120.0)
     np.testing.assert_allclose(r[100:-100], 0.5 / 60, rtol=2e-3)
+
+
+def test_allan_deviation_of_white_noise():
+    from insthermal.metrics import allan_deviation
+
+    rng = np.random.default_rng(3)
+    x = rng.standard_normal(200_000) * 2.0
+    tau, ad = allan_deviation(x, 100.0)
+    # white rate noise: σ_A(τ) = σ / sqrt(τ·f_s)
+    sel = (tau >= 0.1) & (tau <= 20)
+    np.testing.assert_allclose(ad[sel], 2.0 / np.sqrt(tau[sel] * 100.0), rtol=0.1)
