@@ -454,11 +454,15 @@ class ThermalBiasModel:
     @classmethod
     def load(cls, path):
         """Read a model JSON written by :meth:`save` (never a pickle)."""
-        try:
-            with open(path, encoding="utf-8") as fh:
-                d = json.load(fh)
-        except json.JSONDecodeError as e:
-            raise ValueError(f"model file {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
-        except UnicodeDecodeError:
-            raise ValueError(f"model file {path}: not a text JSON file") from None
-        return cls.from_dict(d, where=f"model file {path}")
+        return cls.from_dict(read_model_json(path), where=f"model file {path}")
+
+
+def read_model_json(path):
+    """The parsed JSON of a model file, with a clear error for anything that is not JSON text."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return json.load(fh)
+    except json.JSONDecodeError as e:
+        raise ValueError(f"model file {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"model file {path}: not a text JSON file") from None

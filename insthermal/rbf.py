@@ -36,31 +36,29 @@ from numba import njit, prange
 __all__ = ["gaussian_design", "ols_forward_select", "RBFNetwork"]
 
 
+@njit(cache=True, inline="always")
+def _gaussian_row(x, i, centers, inv2b2, out):
+    for j in range(centers.shape[0]):
+        s = 0.0
+        for k in range(x.shape[1]):
+            t = x[i, k] - centers[j, k]
+            s += t * t
+        out[i, j] = math.exp(-s * inv2b2[j])
+
+
 @njit(cache=True)
 def _gaussian_design_serial(x, centers, inv2b2):
     out = np.empty((x.shape[0], centers.shape[0]))
-    dim = x.shape[1]
     for i in range(x.shape[0]):
-        for j in range(centers.shape[0]):
-            s = 0.0
-            for k in range(dim):
-                t = x[i, k] - centers[j, k]
-                s += t * t
-            out[i, j] = math.exp(-s * inv2b2[j])
+        _gaussian_row(x, i, centers, inv2b2, out)
     return out
 
 
 @njit(cache=True, parallel=True)
 def _gaussian_design_parallel(x, centers, inv2b2):
     out = np.empty((x.shape[0], centers.shape[0]))
-    dim = x.shape[1]
     for i in prange(x.shape[0]):
-        for j in range(centers.shape[0]):
-            s = 0.0
-            for k in range(dim):
-                t = x[i, k] - centers[j, k]
-                s += t * t
-            out[i, j] = math.exp(-s * inv2b2[j])
+        _gaussian_row(x, i, centers, inv2b2, out)
     return out
 
 

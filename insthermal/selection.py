@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from insthermal.model import ExtrapolationWarning, ThermalBiasModel
+from insthermal.model import ExtrapolationWarning, ThermalBiasModel, read_model_json
 from insthermal.records import ThermalRecord, block_average
 
 __all__ = ["DEFAULT_FAMILIES", "select_model", "SelectedModel", "load_model"]
@@ -185,13 +185,7 @@ class SelectedModel:
 
 def load_model(path):
     """Load a model file written by ``insthermal fit`` (single or selected per axis); never a pickle."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            d = json.load(fh)
-    except json.JSONDecodeError as e:
-        raise ValueError(f"model file {path}: not valid JSON ({e.msg} at line {e.lineno})") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"model file {path}: not a text JSON file") from None
+    d = read_model_json(path)
     if isinstance(d, dict) and d.get("kind") == _KIND:
         return SelectedModel.from_dict(d, where=f"model file {path}")
     return ThermalBiasModel.from_dict(d, where=f"model file {path}")
