@@ -71,9 +71,12 @@ def _solve_skew(ax, ay, az, bx, by, bz):
     return (bx - cx + ab * ax) / den, (by - cy + ab * ay) / den, (bz - cz + ab * az) / den
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True)
 def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums):
     """Advance ``state`` in place over all rows of dth/dv; store every ``store_every``-th epoch.
+
+    fastmath: the inputs are checked finite before the call, and the reassociation it allows
+    changes results only at rounding level (the zero tests hold at 1e-9°).
 
     out: (M, 10) rows [lat, lon, h, vN, vE, vD, q0..q3] after steps store_every, 2·store_every, ...
     sums: (12,) accumulates Σ C_nb (row-major, 9) and Σ f_n·dt (3) over the chunk.
@@ -87,6 +90,10 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
     sl, cl, rn, re, g0, s2 = _earth_terms(lat)
     m = 0
     n = dth.shape[0]
+    # chunk sums in registers, written once at the end
+    a00 = a01 = a02 = a10 = a11 = a12 = a20 = a21 = a22 = 0.0
+    afx = afy = afz = 0.0
+    countdown = store_every
     for k in range(n):
         ax, ay, az = dth[k, 0], dth[k, 1], dth[k, 2]
         bx, by, bz = dv[k, 0], dv[k, 1], dv[k, 2]
@@ -134,27 +141,42 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         lat1 = lat + 0.5 * dt * (vn / (rn + h) + vn1 / (rn + h1))
         sl1, cl1, rn1, re1, g01, s21 = _earth_terms(lat1)
         lon1 = lon + 0.5 * dt * (ve / ((re + h) * cl) + ve1 / ((re1 + h1) * cl1))
-        sums[0] += c00
-        sums[1] += c01
-        sums[2] += c02
-        sums[3] += c10
-        sums[4] += c11
-        sums[5] += c12
-        sums[6] += c20
-        sums[7] += c21
-        sums[8] += c22
-        sums[9] += fx
-        sums[10] += fy
-        sums[11] += fz
+        a00 += c00
+        a01 += c01
+        a02 += c02
+        a10 += c10
+        a11 += c11
+        a12 += c12
+        a20 += c20
+        a21 += c21
+        a22 += c22
+        afx += fx
+        afy += fy
+        afz += fz
         lat, lon, h, vn, ve, vd = lat1, lon1, h1, vn1, ve1, vd1
         sl, cl, rn, re, g0, s2 = sl1, cl1, rn1, re1, g01, s21
         q0, q1, q2, q3 = t0 / nq, t1 / nq, t2 / nq, t3 / nq
         pax, pay, paz, pbx, pby, pbz = ax, ay, az, bx, by, bz
-        if (k + 1) % store_every == 0 and m < out.shape[0]:
-            out[m, 0], out[m, 1], out[m, 2] = lat, lon, h
-            out[m, 3], out[m, 4], out[m, 5] = vn, ve, vd
-            out[m, 6], out[m, 7], out[m, 8], out[m, 9] = q0, q1, q2, q3
-            m += 1
+        countdown -= 1
+        if countdown == 0:
+            countdown = store_every
+            if m < out.shape[0]:
+                out[m, 0], out[m, 1], out[m, 2] = lat, lon, h
+                out[m, 3], out[m, 4], out[m, 5] = vn, ve, vd
+                out[m, 6], out[m, 7], out[m, 8], out[m, 9] = q0, q1, q2, q3
+                m += 1
+    sums[0] += a00
+    sums[1] += a01
+    sums[2] += a02
+    sums[3] += a10
+    sums[4] += a11
+    sums[5] += a12
+    sums[6] += a20
+    sums[7] += a21
+    sums[8] += a22
+    sums[9] += afx
+    sums[10] += afy
+    sums[11] += afz
     state[0], state[1], state[2], state[3], state[4], state[5] = lat, lon, h, vn, ve, vd
     state[6], state[7], state[8], state[9] = q0, q1, q2, q3
     state[10], state[11], state[12], state[13], state[14], state[15] = pax, pay, paz, pbx, pby, pbz
