@@ -152,3 +152,23 @@ def test_simulate_cli_writes_outputs(tmp_path, capsys):
     bad.write_text(scn_file.read_text().replace("[aiding]", "[aidng]"))
     assert main(["simulate", str(bad), "-o", str(out)]) == 2
     assert "did you mean [aiding]" in capsys.readouterr().err
+
+
+def test_land_vehicle_with_position_fixes():
+    s = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_position.toml").shortened(imu_rate_hz=20)).summary()
+    assert min(s["rbf"]["drift_reduction"].values()) >= 10.0
+    assert _yaw_rms(s, "rbf") < _yaw_rms(s, "none") / 5
+    assert 2 * _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf")
+    # position fixes bound the position error of the filter variants, not of free inertial
+    pn = {v: s[v]["position_error_m"]["north"]["rms"] for v in s["variants"]}
+    assert pn["rbf+ekf"] < 2.0 and pn["ekf"] < 2.0 and pn["none"] > 10 * pn["rbf+ekf"]
+
+
+def test_thermal_chamber_needs_the_rate_input():
+    scn = load_scenario(SCENARIO_DIR / "thermal_chamber.toml").shortened(duration_s=7200.0, calibration_s=14400.0,
+                                                                          imu_rate_hz=10)
+    s = run_scenario(scn).summary()
+    rate_red, temp_red = s["rbf"]["rate_input"]["drift_reduction"], s["rbf"]["drift_reduction"]
+    assert all(rate_red[a] > 3 * temp_red[a] for a in "xyz")
+    assert 5 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf")
+    assert _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf") / 5
