@@ -3,6 +3,7 @@
 Fifteen states (Groves 2nd ed. ch. 14, local-navigation-frame form), all SI::
 
     x = [δr_N, δr_E, δr_D,  δv_N, δv_E, δv_D,  ψ_N, ψ_E, ψ_D,  δb_g (3, body),  δb_a (3, body)]
+        (+ δs_g (3, body): gyro scale-factor errors, with ``scale_factor_states``)
 
 Errors are *estimate minus truth*; ψ is defined by C_nb,est = (I + [ψ×]) C_nb,true. The gyro
 fed to the INS is ``ω̃ − f(T) − b̂_g``: the RBF prediction f(T) is removed deterministically
@@ -63,6 +64,11 @@ class EKFConfig:
         Initial σ.
     att_sigma_rad : array_like (3,)
         Initial σ of ψ (roll/pitch tilt, heading).
+    scale_factor_states : bool
+        Add three gyro scale-factor error states (18 states): δω = s∘ω + b. Observable only
+        about axes that rotate (a land vehicle's z in turns).
+    gyro_sf_sigma : float
+        Initial σ of the scale-factor errors (random constants), dimensionless.
     """
 
     gyro_arw: float = 5.8e-7
@@ -74,9 +80,11 @@ class EKFConfig:
     pos_sigma_m: float = 1.0
     vel_sigma_mps: float = 0.01
     att_sigma_rad: tuple = (1e-4, 1e-4, 1e-3)
+    scale_factor_states: bool = False
+    gyro_sf_sigma: float = 1e-3
 
     def __post_init__(self):
-        for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps"):
+        for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps", "gyro_sf_sigma"):
             v = getattr(self, k)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"`{k}` must be positive, got {v!r}")
@@ -138,20 +146,21 @@ def rbf_process_noise(temp_rate_cps, extrapolated, rate_sigma_rps_per_cps, extra
 
 
 @njit(cache=True)
-def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate):
-    """Continuous error-state matrix F (15×15) of the local-navigation-frame INS error equations.
+def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
+    """Continuous error-state matrix F (n×n, n = 15 or 18) of the local-navigation-frame INS error equations.
 
     Groves eq. 14.63–14.71 with the terms that matter for a land or marine INS: attitude
     error driven by the earth/transport rate, by the velocity and latitude errors (the
     Schuler loop) and by the residual gyro bias; velocity error by the tilt through the
     specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
+    With n = 18 the gyro scale-factor errors drive the attitude error through C_nb·diag(ω_ib_b).
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
     om = earth.OMEGA_IE
     w_in = np.array([om * cl + v_n[1] / (re + h), -v_n[0] / (rn + h), -om * sl - v_n[1] * sl / cl / (re + h)])
     w_cor = w_in + np.array([om * cl, 0.0, -om * sl])  # 2ω_ie + ω_en
-    F = np.zeros((15, 15))
+    F = np.zeros((n, n))
     F[0, 3] = F[1, 4] = F[2, 5] = 1.0
     F[3:6, 3:6] = -skew_1(w_cor)
     F[3:6, 6:9] = -skew_1(f_n)
@@ -167,26 +176,31 @@ def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate):
     F[6:9, 9:12] = C_nb
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
+    if n == 18:
+        for j in range(3):
+            for i in range(3):
+                F[6 + i, 15 + j] = C_nb[i, j] * omega_b[j]
     return F
 
 
 @njit(cache=True)
-def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, qc, dt):
+def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt):
     """Φ = I + FΔt + (FΔt)²/2 and trapezoidal Q_d = ½(Φ Q_c Φᵀ + Q_c)·Δt.
 
     The biases live in the body frame and the white noises are isotropic, so the noise
     input matrix drops out of Q_c.
     """
-    Fd = error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate) * dt
-    Phi = np.eye(15) + Fd + 0.5 * (Fd @ Fd)
+    n = qc.shape[0]
+    Fd = error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n) * dt
+    Phi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
     Qd = (Phi * qc) @ Phi.T
-    for i in range(15):
+    for i in range(n):
         Qd[i, i] += qc[i]
     return Phi, Qd * (0.5 * dt)
 
 
 class ResidualBiasEKF:
-    """Closed-loop 15-state INS error filter on filterpy.
+    """Closed-loop 15-state (18 with gyro scale factors) INS error filter on filterpy.
 
     Parameters
     ----------
@@ -198,20 +212,22 @@ class ResidualBiasEKF:
         Accumulated residual gyro bias estimate, rad/s (body).
     accel_bias_ : ndarray, shape (3,)
         Accumulated accelerometer bias estimate, m/s².
-    P : ndarray, shape (15, 15)
+    gyro_sf_ : ndarray, shape (3,)
+        Accumulated gyro scale-factor estimate (zeros without those states).
+    P : ndarray, shape (n, n)
     n_skipped : int
         Measurements skipped because they were NaN.
     """
 
-    DIM = 15
-
     def __init__(self, config: EKFConfig | None = None):
         self.config = c = config or EKFConfig()
+        self.DIM = 18 if c.scale_factor_states else 15
         self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
         self.kf.x = np.zeros((self.DIM, 1))
         p0 = np.r_[np.full(3, c.pos_sigma_m), np.full(3, c.vel_sigma_mps), c.att_sigma_rad, c.gyro_bias_sigma,
-                   c.accel_bias_sigma]
+                   c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma)]
         self.kf.P = np.diag(p0**2)
+        self.gyro_sf_ = np.zeros(3)
         self.gyro_bias_ = np.zeros(3)
         self.accel_bias_ = np.zeros(3)
         self.t_s = 0.0
@@ -226,7 +242,8 @@ class ResidualBiasEKF:
         qb = np.where(gm, 2 * sig_b**2 / np.where(gm, tau, 1.0), np.asarray(c.gyro_bias_rw, float))
         qa = (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0
         self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
-                                   np.full(3, qa)])
+                                   np.full(3, qa), np.full(3 if c.scale_factor_states else 0,
+                                                           (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0)])
 
     @property
     def P(self):
@@ -234,10 +251,10 @@ class ResidualBiasEKF:
 
     @property
     def sigma(self):
-        """1σ of every error state, shape (15,)."""
+        """1σ of every error state, shape (n,)."""
         return np.sqrt(np.diag(self.kf.P))
 
-    def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None):
+    def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None):
         """Predict over one aiding interval.
 
         Parameters
@@ -254,6 +271,8 @@ class ResidualBiasEKF:
             Velocity, m/s.
         extra_gyro_bias_psd : ndarray, shape (3,), optional
             Additional residual-bias PSD (rad²/s³), e.g. :func:`rbf_process_noise`.
+        omega_ib_b : ndarray, shape (3,), optional
+            Mean body rate over the interval, rad/s (needed with scale-factor states).
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
@@ -261,8 +280,12 @@ class ResidualBiasEKF:
         if extra_gyro_bias_psd is not None:
             qc = qc.copy()
             qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
+        if self.DIM == 18 and omega_ib_b is None:
+            raise ValueError("`omega_ib_b` is required when the filter has scale-factor states")
+        w = np.zeros(3) if omega_ib_b is None else np.ascontiguousarray(omega_ib_b, dtype=float)
         Phi, Qd = _phi_qd(np.ascontiguousarray(C_nb, dtype=float), np.ascontiguousarray(f_n, dtype=float),
-                          float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, qc, float(dt))
+                          float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
+                          float(dt))
         self.kf.F = Phi
         self.kf.Q = Qd
         self.kf.predict()
@@ -289,7 +312,7 @@ class ResidualBiasEKF:
     def _update(self, z, H, R, name):
         z = np.asarray(z, dtype=float).reshape(-1)
         m = z.size
-        if H.shape != (m, 15):
+        if H.shape[0] != m:
             raise ValueError(f"{name}: measurement has {m} components, expected {H.shape[0]}")
         if not np.all(np.isfinite(z)):
             self.n_skipped += 1
@@ -323,7 +346,7 @@ class ResidualBiasEKF:
         """
         self._check_time(t_s, "ZUPT")
         R = self._sigma3(sigma_mps, "sigma_mps")
-        H = np.zeros((3, 15))
+        H = np.zeros((3, self.DIM))
         H[:, 3:6] = I3
         return self._update(np.asarray(v_n_est, float), H, R, "ZUPT")
 
@@ -331,7 +354,7 @@ class ResidualBiasEKF:
         """Velocity fix: z = v_est − v_meas (m/s)."""
         self._check_time(t_s, "velocity fix")
         R = self._sigma3(sigma_mps, "sigma_mps")
-        H = np.zeros((3, 15))
+        H = np.zeros((3, self.DIM))
         H[:, 3:6] = I3
         return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), H, R, "velocity fix")
 
@@ -353,7 +376,7 @@ class ResidualBiasEKF:
             raise ValueError("position fix: `llh_est` and `llh_meas` must have shape (3,)")
         rn, re = earth.radii(a[0])
         z = np.array([(a[0] - b[0]) * (rn + a[2]), (a[1] - b[1]) * (re + a[2]) * math.cos(a[0]), -(a[2] - b[2])])
-        H = np.zeros((3, 15))
+        H = np.zeros((3, self.DIM))
         H[:, 0:3] = I3
         return self._update(z, H, R, "position fix")
 
@@ -373,5 +396,7 @@ class ResidualBiasEKF:
         state[6:10] = q / np.linalg.norm(q)
         self.gyro_bias_ = self.gyro_bias_ + x[9:12]
         self.accel_bias_ = self.accel_bias_ + x[12:15]
-        self.kf.x = np.zeros((15, 1))
+        if self.DIM == 18:
+            self.gyro_sf_ = self.gyro_sf_ + x[15:18]
+        self.kf.x = np.zeros((self.DIM, 1))
         return state

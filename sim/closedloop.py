@@ -44,8 +44,10 @@ class ClosedLoopResult:
         Thermal part of the true bias (interval mean), rad/s.
     gyro_bias_est : ndarray, shape (K, 3)
         Total bias the INS removed: f(T) + b̂_g (rad/s).
-    sigma : ndarray, shape (K, 15)
-        Filter 1σ after each update (NaN without a filter).
+    sigma : ndarray, shape (K, n)
+        Filter 1σ after each update, n = 15 or 18 states (NaN without a filter).
+    gyro_sf_est : ndarray, shape (K, 3)
+        Gyro scale-factor estimate (zeros without those states).
     prior_err : ndarray, shape (K, 9)
         [δv, ψ, δb_g] errors just before each update (NaN without a filter), for NEES.
     prior_P : ndarray, shape (K, 9, 9)
@@ -64,6 +66,7 @@ class ClosedLoopResult:
     prior_err: np.ndarray
     prior_P: np.ndarray
     nis: np.ndarray
+    gyro_sf_est: np.ndarray = None
 
     @property
     def gyro_bias_err(self):
@@ -139,13 +142,14 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
     out = np.empty((1, 10))
     post = np.empty((K, 10))
     prior = np.full((K, 10), np.nan)
-    sig = np.full((K, 15), np.nan)
+    sig = np.full((K, ekf.DIM if ekf is not None else 15), np.nan)
     prior_P = np.full((K, 9, 9), np.nan)
     prior_b = np.full((K, 3), np.nan)
     nis = np.full(K, np.nan)
     b_true = np.empty((K, 3))
     b_therm = np.empty((K, 3))
     b_est = np.zeros((K, 3))
+    sf_est = np.zeros((K, 3))
     # RBF prediction at the held reading, for every aiding epoch (the reading in force during it)
     t_epoch_end = (np.arange(K) + 1) * m * dt
     i_T = np.clip(np.searchsorted(t_T, t_epoch_end - m * dt, side="right") - 1, 0, t_T.size - 1)
@@ -184,6 +188,8 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
             dth, dv = dth_b[j:j + m], dv_b[j:j + m]
             if ekf is not None:
                 dth = dth - ekf.gyro_bias_ * dt
+                if ekf.DIM == 18:
+                    dth = dth - ekf.gyro_sf_ * dth  # (ω̃ − b̂)/(1 + ŝ) to first order
                 dv = dv - ekf.accel_bias_ * dt
                 b_est[k] = f_epoch[k] + ekf.gyro_bias_
             else:
@@ -192,7 +198,9 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
             _mechanize_kernel(s, dth, dv, dt, hold, m, out, sums)
             if ekf is not None:
                 extra = None if ekf_extra_q is None else ekf_extra_q(t_epoch_end[k], rate_T[k], extrap[k])
-                ekf.propagate(m * dt, (sums[:9] / m).reshape(3, 3), sums[9:] / (m * dt), s[0], s[2], s[3:6], extra)
+                w_b = dth.sum(axis=0) / (m * dt) if ekf.DIM == 18 else None
+                ekf.propagate(m * dt, (sums[:9] / m).reshape(3, 3), sums[9:] / (m * dt), s[0], s[2], s[3:6], extra,
+                              omega_ib_b=w_b)
                 prior[k] = s[:10]
                 prior_P[k] = ekf.P[3:12, 3:12]
                 prior_b[k] = b_est[k]
@@ -208,6 +216,7 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
                 nis[k] = u.nis
                 ekf.correct(s)
                 sig[k] = ekf.sigma
+                sf_est[k] = ekf.gyro_sf_
             post[k] = s[:10]
     idx = (np.arange(K) + 1) * m
     att, pos, vel = _nav_errors(post, traj, idx)
@@ -218,4 +227,4 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         prior_err = np.column_stack([pv, pa, b_true - prior_b])
     return ClosedLoopResult(t_s=t_epoch_end, att_err=att, pos_err=pos, vel_err=vel, gyro_bias_true=b_true,
                             gyro_thermal_true=b_therm, gyro_bias_est=b_est, sigma=sig, prior_err=prior_err,
-                            prior_P=prior_P, nis=nis)
+                            prior_P=prior_P, nis=nis, gyro_sf_est=sf_est)

@@ -145,6 +145,8 @@ class ImuErrorModel:
         Thermal bias and scale-factor terms.
     gyro_bias_dph, accel_bias_ug : sequence of 3 floats
         Added deterministic constants.
+    gyro_sf_ppm : sequence of 3 floats
+        Added deterministic gyro scale-factor errors, ppm.
     """
 
     spec: ImuSpec
@@ -153,10 +155,11 @@ class ImuErrorModel:
     thermal: bool = True
     gyro_bias_dph: tuple = (0.0, 0.0, 0.0)
     accel_bias_ug: tuple = (0.0, 0.0, 0.0)
+    gyro_sf_ppm: tuple = (0.0, 0.0, 0.0)
     _state: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
-        for k in ("gyro_bias_dph", "accel_bias_ug"):
+        for k in ("gyro_bias_dph", "accel_bias_ug", "gyro_sf_ppm"):
             v = np.asarray(getattr(self, k), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)):
                 raise ValueError(f"`{k}` must be 3 finite numbers, got {getattr(self, k)!r}")
@@ -167,7 +170,7 @@ class ImuErrorModel:
         st = self._state
         st["rng"] = dict(zip(("g_gm", "g_arw", "g_rrw", "a_gm", "a_vrw", "spare"), streams, strict=True))
         st["g_turn_on"] = on * s.gyro_turn_on_dph * DPH_TO_RPS * const_rng.standard_normal(3)
-        st["g_sf"] = on * s.gyro_sf_ppm * 1e-6 * const_rng.standard_normal(3)
+        st["g_sf"] = on * s.gyro_sf_ppm * 1e-6 * const_rng.standard_normal(3) + 1e-6 * np.asarray(self.gyro_sf_ppm)
         mis = on * s.gyro_misalign_urad * 1e-6 * const_rng.standard_normal(6)
         st["g_M"] = np.array([[0, mis[0], mis[1]], [mis[2], 0, mis[3]], [mis[4], mis[5], 0]])
         st["a_turn_on"] = on * s.accel_turn_on_ug * UG_TO_MPS2 * const_rng.standard_normal(3)

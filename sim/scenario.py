@@ -100,7 +100,8 @@ SCHEMA = {
             "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg),
             # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
             "initial_heading_sigma_deg": (_NUM, False, 0.05, _pos),
-            "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos)},
+            "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos),
+            "scale_factor_states": (bool, False, False, None)},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
 _HINT = {
@@ -315,7 +316,8 @@ def _ekf_config(scn, spec, residual):
         gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(e["bias_tau_s"],) * 3,
         accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
                                          np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
-        pos_sigma_m=0.01, vel_sigma_mps=0.001,
+        pos_sigma_m=0.01, vel_sigma_mps=0.001, scale_factor_states=e["scale_factor_states"],
+        gyro_sf_sigma=max(3 * spec.gyro_sf_ppm * 1e-6, 1e-6),
         att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2
         + (math.radians(e["initial_heading_sigma_deg"]),),
     )

@@ -162,3 +162,29 @@ def test_rbf_process_noise_follows_rate_and_extrapolation():
     np.testing.assert_allclose(q1, 2 * (1e-7) ** 2 / 100.0)  # σ = k·|dT/dt| = 1e-7 rad/s
     q2 = rbf_process_noise(-0.01, True, (1e-5,) * 3, (1e-7,) * 3, 100.0)
     np.testing.assert_allclose(q2, 2 * q1)  # extrapolation adds its σ in quadrature
+
+
+def test_scale_factor_states_on_a_turning_vehicle():
+    dur = 3600.0
+    tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 20, 40.0, heading_deg=30)
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
+    out = {}
+    for sfs in (False, True):
+        imu = ImuErrorModel(get_preset("tactical"), seed=0, noise=False, thermal=False,
+                            gyro_bias_dph=(1.0, -1.0, 1.0), accel_bias_ug=(200, -200, 300), gyro_sf_ppm=(0, 0, 2000))
+        cfg = EKFConfig(gyro_arw=1e-6, accel_vrw=1e-5, gyro_bias_sigma=(2 * DPH_TO_RPS,) * 3,
+                        gyro_bias_tau_s=(np.inf,) * 3, gyro_bias_rw=(1e-22,) * 3,
+                        accel_bias_sigma=(500 * UG_TO_MPS2,) * 3, att_sigma_rad=(1e-3, 1e-3, 2e-2),
+                        vel_sigma_mps=0.1, scale_factor_states=sfs, gyro_sf_sigma=5e-3)
+        out[sfs] = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "position", 1.0, 0.5,
+                                   init_att_err_rad=(0.0, 0.0, 0.01))
+    with_sf, without = out[True], out[False]
+    assert with_sf.sigma.shape[1] == 18
+    # the z scale factor is observable in yaw turns: 2000 ppm estimated within 5 %
+    assert with_sf.gyro_sf_est[-1, 2] == pytest.approx(2000e-6, rel=0.05)
+    # without those states the turns corrupt the bias estimates and the heading
+    assert np.abs(with_sf.gyro_bias_err[-1]).max() < 0.5 * np.abs(without.gyro_bias_err[-1]).max()
+    assert abs(with_sf.att_err[-1, 2]) < 0.5 * abs(without.att_err[-1, 2])
+    with pytest.raises(ValueError, match="omega_ib_b"):
+        ResidualBiasEKF(EKFConfig(scale_factor_states=True)).propagate(1.0, np.eye(3), np.zeros(3), 0.7, 0.0,
+                                                                       np.zeros(3))
