@@ -243,7 +243,9 @@ def _simulate(scn, a):
         print(json.dumps(summary, indent=1))
     else:
         print(_table(summary))
-        print(f"wrote {a.output}/summary.json, series CSVs and figures")
+        what = ("series CSVs and figures" if "campaign" not in summary
+                else "runs.json (every seed) and spread_yaw_rms.png")
+        print(f"wrote {a.output}/summary.json, {what}")
     return 0
 
 
