@@ -185,18 +185,28 @@ def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
 
 @njit(cache=True)
 def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt):
-    """Φ = I + FΔt + (FΔt)²/2 and trapezoidal Q_d = ½(Φ Q_c Φᵀ + Q_c)·Δt.
+    """Φ and Q_d over an interval, accumulated over S sub-intervals.
 
-    The biases live in the body frame and the white noises are isotropic, so the noise
-    input matrix drops out of Q_c.
+    C_nb (S, 3, 3), f_n (S, 3) and omega_b (S, 3) are the means over each sub-interval of
+    length dt/S. Per sub-interval Φ_i = I + FΔt + (FΔt)²/2 and the trapezoidal
+    Q_i = ½(Φ_i Q_c Φ_iᵀ + Q_c)·Δt; then Φ = Φ_S ⋯ Φ_1 and Q_d = Φ_i Q_d Φ_iᵀ + Q_i in turn.
+    The biases live in the body frame and the white noises are isotropic, so the noise input
+    matrix drops out of Q_c.
     """
     n = qc.shape[0]
-    Fd = error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n) * dt
-    Phi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
-    Qd = (Phi * qc) @ Phi.T
-    for i in range(n):
-        Qd[i, i] += qc[i]
-    return Phi, Qd * (0.5 * dt)
+    S = C_nb.shape[0]
+    ds = dt / S
+    Phi = np.eye(n)
+    Qd = np.zeros((n, n))
+    for s in range(S):
+        Fd = error_dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n) * ds
+        Pi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
+        Qi = (Pi * qc) @ Pi.T
+        for i in range(n):
+            Qi[i, i] += qc[i]
+        Qd = Pi @ Qd @ Pi.T + Qi * (0.5 * ds)
+        Phi = Pi @ Phi
+    return Phi, Qd
 
 
 class ResidualBiasEKF:
@@ -261,9 +271,10 @@ class ResidualBiasEKF:
         ----------
         dt : float
             Interval, s (> 0).
-        C_nb : ndarray, shape (3, 3)
-            Mean attitude over the interval.
-        f_n : ndarray, shape (3,)
+        C_nb : ndarray, shape (3, 3) or (S, 3, 3)
+            Mean attitude over the interval, or over each of S equal sub-intervals (the
+            transition matrix is then accumulated over them).
+        f_n : ndarray, shape (3,) or (S, 3)
             Mean specific force in n, m/s².
         lat, h : float
             Position (rad, m).
@@ -271,8 +282,8 @@ class ResidualBiasEKF:
             Velocity, m/s.
         extra_gyro_bias_psd : ndarray, shape (3,), optional
             Additional residual-bias PSD (rad²/s³), e.g. :func:`rbf_process_noise`.
-        omega_ib_b : ndarray, shape (3,), optional
-            Mean body rate over the interval, rad/s (needed with scale-factor states).
+        omega_ib_b : ndarray, shape (3,) or (S, 3), optional
+            Mean body rate, rad/s (needed with scale-factor states).
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
@@ -282,9 +293,14 @@ class ResidualBiasEKF:
             qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
         if self.DIM == 18 and omega_ib_b is None:
             raise ValueError("`omega_ib_b` is required when the filter has scale-factor states")
-        w = np.zeros(3) if omega_ib_b is None else np.ascontiguousarray(omega_ib_b, dtype=float)
-        Phi, Qd = _phi_qd(np.ascontiguousarray(C_nb, dtype=float), np.ascontiguousarray(f_n, dtype=float),
-                          float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
+        C = np.asarray(C_nb, dtype=float).reshape(-1, 3, 3)
+        f = np.asarray(f_n, dtype=float).reshape(-1, 3)
+        w = np.zeros((C.shape[0], 3)) if omega_ib_b is None else np.asarray(omega_ib_b, dtype=float).reshape(-1, 3)
+        if f.shape[0] != C.shape[0] or w.shape[0] != C.shape[0]:
+            raise ValueError(f"`C_nb`, `f_n` and `omega_ib_b` must describe the same number of sub-intervals, got "
+                             f"{C.shape[0]}, {f.shape[0]} and {w.shape[0]}")
+        Phi, Qd = _phi_qd(np.ascontiguousarray(C), np.ascontiguousarray(f), float(lat), float(h),
+                          np.ascontiguousarray(v_n, dtype=float), self._gm_rate, np.ascontiguousarray(w), qc,
                           float(dt))
         self.kf.F = Phi
         self.kf.Q = Qd

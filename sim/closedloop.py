@@ -86,7 +86,7 @@ def _nav_errors(states, traj, idx):
 
 def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config=None, aiding="zupt",
                     aid_rate_hz=1.0, aid_sigma=0.01, vertical="free", seed=0, init_att_err_rad=(0.0, 0.0, 0.0),
-                    block_s=3600.0, ekf_extra_q=None):
+                    block_s=3600.0, ekf_extra_q=None, covariance_substeps=1):
     """Run one closed-loop case.
 
     Parameters
@@ -115,6 +115,9 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         Length of the blocks in which sensor errors are generated.
     ekf_extra_q : callable, optional
         ``f(t_s, temp_rate_cps, extrapolated) -> (3,)`` extra residual-bias PSD (rad²/s³).
+    covariance_substeps : int
+        The filter's transition matrix over an aiding interval is accumulated over this many
+        sub-intervals (chunk means of C_nb, f_n, ω_ib_b over each); 1 = one step per interval.
 
     Returns
     -------
@@ -167,6 +170,12 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
         rate_T = temperature_rate(t_T, T)[i_T]
     # measurement noise matching the σ the filter is told (ZUPT: residual motion of a parked vehicle)
     meas_noise = aid_sigma * rng.standard_normal((K, 3))
+    S = int(covariance_substeps)
+    if S != covariance_substeps or S < 1 or m % S:
+        raise ValueError(f"`covariance_substeps` must divide the {m} IMU steps of an aiding interval, got "
+                         f"{covariance_substeps!r}")
+    sub = m // S
+    sums_sub = np.zeros((S, 12))
     per_block = max(1, int(block_s * aid_rate_hz))
     hold = vertical == "hold"
     # ideal increments are generated block by block too: memory stays bounded on 24 h runs
@@ -194,13 +203,19 @@ def run_closed_loop(traj, imu, thermal_sol, temp_reading, model=None, ekf_config
                 b_est[k] = f_epoch[k] + ekf.gyro_bias_
             else:
                 b_est[k] = f_epoch[k]
-            sums = np.zeros(12)
-            _mechanize_kernel(s, dth, dv, dt, hold, m, out, sums)
+            if S == 1:
+                sums_sub[0] = 0.0
+                _mechanize_kernel(s, dth, dv, dt, hold, m, out, sums_sub[0])
+            else:
+                sums_sub[:] = 0.0
+                for i in range(S):
+                    _mechanize_kernel(s, dth[i * sub:(i + 1) * sub], dv[i * sub:(i + 1) * sub], dt, hold, sub,
+                                      out, sums_sub[i])
             if ekf is not None:
                 extra = None if ekf_extra_q is None else ekf_extra_q(t_epoch_end[k], rate_T[k], extrap[k])
-                w_b = dth.sum(axis=0) / (m * dt) if ekf.DIM == 18 else None
-                ekf.propagate(m * dt, (sums[:9] / m).reshape(3, 3), sums[9:] / (m * dt), s[0], s[2], s[3:6], extra,
-                              omega_ib_b=w_b)
+                w_b = dth.reshape(S, sub, 3).sum(axis=1) / (sub * dt) if ekf.DIM == 18 else None
+                ekf.propagate(m * dt, (sums_sub[:, :9] / sub).reshape(S, 3, 3), sums_sub[:, 9:] / (sub * dt),
+                              s[0], s[2], s[3:6], extra, omega_ib_b=w_b)
                 prior[k] = s[:10]
                 prior_P[k] = ekf.P[3:12, 3:12]
                 prior_b[k] = b_est[k]

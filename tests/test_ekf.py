@@ -188,3 +188,52 @@ def test_scale_factor_states_on_a_turning_vehicle():
     with pytest.raises(ValueError, match="omega_ib_b"):
         ResidualBiasEKF(EKFConfig(scale_factor_states=True)).propagate(1.0, np.eye(3), np.zeros(3), 0.7, 0.0,
                                                                        np.zeros(3))
+
+
+def test_accumulated_transition_matrix_converges_to_the_matrix_exponential():
+    from scipy.linalg import expm
+
+    from insthermal.ekf import _phi_qd, error_dynamics
+
+    C = np.eye(3)
+    f = np.array([0.5, -0.2, -9.8])
+    v = np.array([10.0, 5.0, 0.0])
+    gm = np.full(3, -1 / 300.0)
+    qc = np.full(15, 1e-10)
+    dt = 1.0  # one aiding interval
+    F = error_dynamics(C, f, 0.7, 100.0, v, gm, np.zeros(3), 15)
+    exact = expm(F * dt)
+    errs = []
+    for S in (1, 4, 16):
+        Phi, Qd = _phi_qd(np.tile(C, (S, 1, 1)), np.tile(f, (S, 1)), 0.7, 100.0, v, gm, np.zeros((S, 3)), qc, dt)
+        errs.append(np.abs(Phi - exact).max())
+        assert np.allclose(Qd, Qd.T) and np.linalg.eigvalsh(Qd).min() > -1e-18
+    assert errs[0] > errs[1] > errs[2]
+    assert errs[2] < errs[0] / 100  # a second-order series per sub-interval: error ∝ 1/S²
+
+
+def test_monte_carlo_consistency_manoeuvre_with_position_fixes():
+    """20 seeded manoeuvring runs, position fixes, transition accumulated over 5 sub-intervals."""
+    spec = dataclasses.replace(get_preset("tactical"), gyro_turn_on_dph=0.0, gyro_sf_ppm=0.0,
+                               gyro_misalign_urad=0.0, accel_sf_ppm=0.0, accel_bi_ug=0.0)
+    dur, n_runs = 600.0, 20
+    tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 10, 40.0, heading_deg=30)
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
+    att0 = np.array([2e-4, 2e-4, 2e-3])
+    cfg = EKFConfig(gyro_arw=spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, accel_vrw=spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS,
+                    gyro_bias_sigma=(spec.gyro_bi_dph * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(spec.gyro_bi_tau_s,) * 3,
+                    accel_bias_sigma=(spec.accel_turn_on_ug * UG_TO_MPS2,) * 3, pos_sigma_m=1e-3,
+                    vel_sigma_mps=1e-4, att_sigma_rad=tuple(att0))
+    nees, nis = [], []
+    for seed in range(n_runs):
+        rng = np.random.default_rng(200 + seed)
+        imu = ImuErrorModel(spec, seed=seed, noise=True, thermal=False)
+        r = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "position", 1.0, 0.5, seed=seed,
+                            init_att_err_rad=rng.standard_normal(3) * att0, covariance_substeps=5)
+        nees.append(np.einsum("ki,kij,kj->k", r.prior_err, np.linalg.inv(r.prior_P), r.prior_err))
+        nis.append(r.nis)
+    anees, anis = np.mean(nees, axis=0), np.mean(nis, axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], 9 * n_runs) / n_runs
+    lo3, hi3 = chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
+    assert lo < anees.mean() < hi and np.mean((anees > lo) & (anees < hi)) > 0.9
+    assert lo3 < anis.mean() < hi3 and np.mean((anis > lo3) & (anis < hi3)) > 0.9
