@@ -209,6 +209,20 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt):
     return Phi, Qd
 
 
+@njit(cache=True)
+def _correct_nav(state, x):
+    """Closed-loop feedback of the navigation error states: r, v and attitude (C ← exp(−[ψ×]) C)."""
+    lat, h = state[0], state[2]
+    rn, re = earth.radii(lat)
+    state[0] = lat - x[0] / (rn + h)
+    state[1] = state[1] - x[1] / ((re + h) * math.cos(lat))
+    state[2] = h + x[2]
+    for i in range(3):
+        state[3 + i] -= x[3 + i]
+    q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
+    state[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+
+
 class ResidualBiasEKF:
     """Closed-loop 15-state (18 with gyro scale factors) INS error filter on filterpy.
 
@@ -239,6 +253,12 @@ class ResidualBiasEKF:
         self.kf.P = np.diag(p0**2)
         self.gyro_sf_ = np.zeros(3)
         self.gyro_bias_ = np.zeros(3)
+        # measurement matrices of the velocity (ZUPT, velocity fix) and position updates
+        self._H_vel = np.zeros((3, self.DIM))
+        self._H_vel[:, 3:6] = I3
+        self._H_pos = np.zeros((3, self.DIM))
+        self._H_pos[:, 0:3] = I3
+        self._decay = (None, None)
         self.accel_bias_ = np.zeros(3)
         self.t_s = 0.0
         self.t_last_update_s = -math.inf
@@ -293,20 +313,22 @@ class ResidualBiasEKF:
             qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
         if self.DIM == 18 and omega_ib_b is None:
             raise ValueError("`omega_ib_b` is required when the filter has scale-factor states")
-        C = np.asarray(C_nb, dtype=float).reshape(-1, 3, 3)
-        f = np.asarray(f_n, dtype=float).reshape(-1, 3)
-        w = np.zeros((C.shape[0], 3)) if omega_ib_b is None else np.asarray(omega_ib_b, dtype=float).reshape(-1, 3)
+        C = np.ascontiguousarray(C_nb, dtype=float).reshape(-1, 3, 3)
+        f = np.ascontiguousarray(f_n, dtype=float).reshape(-1, 3)
+        w = np.zeros((C.shape[0], 3)) if omega_ib_b is None else np.ascontiguousarray(omega_ib_b,
+                                                                                        dtype=float).reshape(-1, 3)
         if f.shape[0] != C.shape[0] or w.shape[0] != C.shape[0]:
             raise ValueError(f"`C_nb`, `f_n` and `omega_ib_b` must describe the same number of sub-intervals, got "
                              f"{C.shape[0]}, {f.shape[0]} and {w.shape[0]}")
-        Phi, Qd = _phi_qd(np.ascontiguousarray(C), np.ascontiguousarray(f), float(lat), float(h),
-                          np.ascontiguousarray(v_n, dtype=float), self._gm_rate, np.ascontiguousarray(w), qc,
+        Phi, Qd = _phi_qd(C, f, float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
                           float(dt))
         self.kf.F = Phi
         self.kf.Q = Qd
         self.kf.predict()
         # the mean of the accumulated bias estimate follows the Gauss–Markov decay
-        self.gyro_bias_ = self.gyro_bias_ * np.exp(self._gm_rate * dt)
+        if self._decay[0] != dt:
+            self._decay = (dt, np.exp(self._gm_rate * dt))
+        self.gyro_bias_ = self.gyro_bias_ * self._decay[1]
         P = self.kf.P
         self.kf.P = 0.5 * (P + P.T)
         self.t_s += dt
@@ -362,17 +384,13 @@ class ResidualBiasEKF:
         """
         self._check_time(t_s, "ZUPT")
         R = self._sigma3(sigma_mps, "sigma_mps")
-        H = np.zeros((3, self.DIM))
-        H[:, 3:6] = I3
-        return self._update(np.asarray(v_n_est, float), H, R, "ZUPT")
+        return self._update(np.asarray(v_n_est, float), self._H_vel, R, "ZUPT")
 
     def update_velocity(self, v_n_est, v_n_meas, sigma_mps, t_s=None):
         """Velocity fix: z = v_est − v_meas (m/s)."""
         self._check_time(t_s, "velocity fix")
         R = self._sigma3(sigma_mps, "sigma_mps")
-        H = np.zeros((3, self.DIM))
-        H[:, 3:6] = I3
-        return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), H, R, "velocity fix")
+        return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), self._H_vel, R, "velocity fix")
 
     def update_position(self, llh_est, llh_meas, sigma_m, t_s=None):
         """Position fix (as from GNSS): z = r_est − r_meas in NED metres.
@@ -392,9 +410,7 @@ class ResidualBiasEKF:
             raise ValueError("position fix: `llh_est` and `llh_meas` must have shape (3,)")
         rn, re = earth.radii(a[0])
         z = np.array([(a[0] - b[0]) * (rn + a[2]), (a[1] - b[1]) * (re + a[2]) * math.cos(a[0]), -(a[2] - b[2])])
-        H = np.zeros((3, self.DIM))
-        H[:, 0:3] = I3
-        return self._update(z, H, R, "position fix")
+        return self._update(z, self._H_pos, R, "position fix")
 
     def correct(self, state):
         """Apply the error estimate to a strapdown state (flat (16,) array, modified in place) and reset.
@@ -402,14 +418,9 @@ class ResidualBiasEKF:
         The state layout is ``[lat, lon, h, v_N, v_E, v_D, q0..q3, ...]`` (sim.strapdown).
         """
         x = self.kf.x.reshape(-1)
-        lat, h = state[0], state[2]
-        rn, re = earth.radii(lat)
-        state[0] = lat - x[0] / (rn + h)
-        state[1] = state[1] - x[1] / ((re + h) * math.cos(lat))
-        state[2] = h + x[2]
-        state[3:6] -= x[3:6]
-        q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
-        state[6:10] = q / np.linalg.norm(q)
+        if state.dtype != np.float64 or state.ndim != 1 or state.size < 10:
+            raise ValueError(f"`state` must be a float array of at least 10 elements, got {state.shape}")
+        _correct_nav(state, x)
         self.gyro_bias_ = self.gyro_bias_ + x[9:12]
         self.accel_bias_ = self.accel_bias_ + x[12:15]
         if self.DIM == 18:
