@@ -106,6 +106,14 @@ def _cmd_fit(a):
     if a.select == "auto":
         from insthermal.selection import select_model
 
+        fixed = [f"--{n.replace('_', '-')}" for n, default in (("method", "uniform"), ("centers", 4), ("width", None),
+                                                                ("inputs", "temperature"), ("affine", False),
+                                                                ("extrapolation", "clamp"), ("rho", 0.01))
+                 if getattr(a, n) != default]
+        if fixed:
+            raise ValueError(f"{', '.join(fixed)} cannot be combined with --select auto, which chooses the family "
+                             "per axis")
+
         m = select_model(recs, folds=a.folds, average_s=a.average_s, robust=robust, median_window=a.median_window)
         m.save(a.output)
         rep = m.report

@@ -143,3 +143,5 @@ def test_cli_select_auto_two_runs_evaluate_third(tmp_path, two_warmups, capsys):
         assert v["drift_std_after_dph"] < v["drift_std_before_dph"]  # no harm
     assert main(["fit", str(paths[0]), "-o", str(model), "--gyro-unit", "furlong/s"]) == 2
     assert "unknown gyro unit" in capsys.readouterr().err
+    assert main(["fit", str(paths[0]), "-o", str(model), "--select", "auto", "--centers", "6"]) == 2
+    assert "--centers cannot be combined with --select auto" in capsys.readouterr().err
