@@ -117,16 +117,29 @@ class ImuErrorTruth:
         Thermal part alone, rad/s.
     accel_bias : ndarray, shape (N, 3)
         Total additive accelerometer bias, m/s².
+    gyro_instability : ndarray, shape (N, 3)
+        Gauss–Markov bias instability plus rate random walk, rad/s.
+    gyro_scale_factor : ndarray, shape (N, 3)
+        Scale-factor error (constant + thermal), dimensionless. The turn-on biases,
+        misalignment and accelerometer scale factor are constants: :attr:`ImuErrorModel.constants`.
+    accel_thermal : ndarray, shape (N, 3)
+        Thermal part of the accelerometer bias, m/s².
     """
 
     gyro_bias: np.ndarray
     gyro_thermal: np.ndarray
     accel_bias: np.ndarray
+    gyro_instability: np.ndarray = None
+    gyro_scale_factor: np.ndarray = None
+    accel_thermal: np.ndarray = None
 
     def __post_init__(self):
-        for k in ("gyro_bias", "gyro_thermal", "accel_bias"):
+        for k in ("gyro_bias", "gyro_thermal", "accel_bias", "gyro_instability", "gyro_scale_factor",
+                  "accel_thermal"):
+            if getattr(self, k) is None:
+                continue
             a = getattr(self, k)
-            if a.ndim != 2 or a.shape[1] != 3:
+            if a.shape != self.gyro_bias.shape or a.ndim != 2 or a.shape[1] != 3:
                 raise ValueError(f"`{k}` must have shape (N, 3), got {a.shape}")
 
 
@@ -263,4 +276,5 @@ class ImuErrorModel:
         if self.noise:
             dth += s.gyro_arw_dpsh * ARW_DPSH_TO_RPSS * np.sqrt(dt) * st["rng"]["g_arw"].standard_normal((n, 3))
             dvm += s.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS * np.sqrt(dt) * st["rng"]["a_vrw"].standard_normal((n, 3))
-        return dth, dvm, ImuErrorTruth(gyro_bias=b_g, gyro_thermal=g_th, accel_bias=b_a)
+        return dth, dvm, ImuErrorTruth(gyro_bias=b_g, gyro_thermal=g_th, accel_bias=b_a, gyro_instability=gm_g + rrw,
+                                       gyro_scale_factor=sf_g, accel_thermal=a_th)

@@ -180,6 +180,10 @@ def test_imu_model_seeded_and_switchable():
     b = ImuErrorModel(spec, seed=3).corrupt(dth, dth, 0.01, {
         "coil_c": np.full(1000, 30.0), "coil_rate_cps": np.zeros(1000), "gradient_c": np.zeros(1000)})
     np.testing.assert_array_equal(a[0], b[0])
+    # the truth adds up: total bias = turn-on + thermal + instability (no added constants here)
+    tr = a[2]
+    np.testing.assert_allclose(tr.gyro_bias, ImuErrorModel(spec, seed=3).constants["g_turn_on"] + tr.gyro_thermal
+                               + tr.gyro_instability, rtol=0, atol=1e-18)
     ideal = ImuErrorModel(spec, seed=3, noise=False, thermal=False).corrupt(dth + 1e-4, dth + 1e-3, 0.01)
     np.testing.assert_array_equal(ideal[0], dth + 1e-4)
     np.testing.assert_array_equal(ideal[1], dth + 1e-3)
