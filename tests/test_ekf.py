@@ -71,18 +71,24 @@ def test_ekf_bad_input():
         EKFConfig(gyro_bias_sigma=(1.0, -1.0, 1.0))
 
 
-def test_monte_carlo_consistency_nees_nis():
-    """20 seeded static ZUPT runs whose truth matches the filter model: NEES, NIS in their 95% bands."""
+def _matched_tactical():
+    """A tactical IMU whose errors are exactly what the filter models, and that filter (initial σ att0)."""
     spec = dataclasses.replace(get_preset("tactical"), gyro_turn_on_dph=0.0, gyro_sf_ppm=0.0,
                                gyro_misalign_urad=0.0, accel_sf_ppm=0.0, accel_bi_ug=0.0)
-    dur, n_runs = 1200.0, 20
-    tr = tj.static(dur, 10, 40.0)
-    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
     att0 = np.array([2e-4, 2e-4, 2e-3])
     cfg = EKFConfig(gyro_arw=spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, accel_vrw=spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS,
                     gyro_bias_sigma=(spec.gyro_bi_dph * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(spec.gyro_bi_tau_s,) * 3,
                     accel_bias_sigma=(spec.accel_turn_on_ug * UG_TO_MPS2,) * 3, pos_sigma_m=1e-3,
                     vel_sigma_mps=1e-4, att_sigma_rad=tuple(att0))
+    return spec, cfg, att0
+
+
+def test_monte_carlo_consistency_nees_nis():
+    """20 seeded static ZUPT runs whose truth matches the filter model: NEES, NIS in their 95% bands."""
+    spec, cfg, att0 = _matched_tactical()
+    dur, n_runs = 1200.0, 20
+    tr = tj.static(dur, 10, 40.0)
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
     nees, nis, z = [], [], []
     for seed in range(n_runs):
         rng = np.random.default_rng(100 + seed)
@@ -214,16 +220,10 @@ def test_accumulated_transition_matrix_converges_to_the_matrix_exponential():
 
 def test_monte_carlo_consistency_manoeuvre_with_position_fixes():
     """20 seeded manoeuvring runs, position fixes, transition accumulated over 5 sub-intervals."""
-    spec = dataclasses.replace(get_preset("tactical"), gyro_turn_on_dph=0.0, gyro_sf_ppm=0.0,
-                               gyro_misalign_urad=0.0, accel_sf_ppm=0.0, accel_bi_ug=0.0)
+    spec, cfg, att0 = _matched_tactical()
     dur, n_runs = 600.0, 20
     tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 10, 40.0, heading_deg=30)
     sol = simulate_thermal(ThermalProfile("constant", 20.0), dur)
-    att0 = np.array([2e-4, 2e-4, 2e-3])
-    cfg = EKFConfig(gyro_arw=spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, accel_vrw=spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS,
-                    gyro_bias_sigma=(spec.gyro_bi_dph * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(spec.gyro_bi_tau_s,) * 3,
-                    accel_bias_sigma=(spec.accel_turn_on_ug * UG_TO_MPS2,) * 3, pos_sigma_m=1e-3,
-                    vel_sigma_mps=1e-4, att_sigma_rad=tuple(att0))
     nees, nis = [], []
     for seed in range(n_runs):
         rng = np.random.default_rng(200 + seed)
