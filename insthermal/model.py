@@ -302,7 +302,9 @@ class ThermalBiasModel:
     def extrapolated(self, temp_c, t_s=None, temp_rate_cps=None):
         """Boolean flags (N,): inputs outside the calibrated range."""
         self._check_fitted()
-        X = self.features(temp_c, t_s, temp_rate_cps)
+        return self._out_of_range(self.features(temp_c, t_s, temp_rate_cps))
+
+    def _out_of_range(self, X):
         tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
         return np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
 
@@ -333,8 +335,7 @@ class ThermalBiasModel:
         """
         self._check_fitted()
         X = self.features(temp_c, t_s, temp_rate_cps)
-        tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
-        flags = np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
+        flags = self._out_of_range(X)
         if flags.any():
             lo, hi = float(X[:, 0].min()), float(X[:, 0].max())
             warnings.warn(

@@ -70,11 +70,16 @@ def _score(model, rec, ref, offset_from=None, window_s=60.0):
         f = model.predict(X[:, 0], temp_rate_cps=X[:, 1] if X.shape[1] > 1 else None)
     r = g - f
     r = r - (r.mean(axis=0) if offset_from is None else offset_from)
+    return _window_ms(t, r, window_s), (g - f).mean(axis=0)
+
+
+def _window_ms(t, r, window_s):
+    """Mean square per axis of the ``window_s`` averages of r (N, 3); a partial last window counts."""
     k = np.floor((t - t[0]) / window_s).astype(int)
     cnt = np.bincount(k)
     ok = cnt > 0
     w = np.column_stack([np.bincount(k, weights=r[:, i])[ok] / cnt[ok] for i in range(3)])
-    return np.mean(w**2, axis=0), (g - f).mean(axis=0)
+    return np.mean(w**2, axis=0)
 
 
 def _splits(records, folds):
@@ -246,12 +251,7 @@ def select_model(records, reference_rate=None, families=None, folds=5, margin=0.
         if same_run:
             _, g_tr, _ = probe.training_data(train[0])
             off = (g_tr - (ref if ref is not None else 0)).mean(axis=0)
-        r = g - (g.mean(axis=0) if off is None else off)
-        k = np.floor((t - t[0]) / window_s).astype(int)
-        cnt = np.bincount(k)
-        ok = cnt > 0
-        w = np.column_stack([np.bincount(k, weights=r[:, i])[ok] / cnt[ok] for i in range(3)])
-        none_score += np.mean(w**2, axis=0)
+        none_score += _window_ms(t, g - (g.mean(axis=0) if off is None else off), window_s)
     cache = {}
     for j, fam in enumerate(fams):
         total = np.zeros(3)

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from insthermal.ekf import EKFConfig, rbf_process_noise
-from insthermal.metrics import error_stats, window_average
+from insthermal.metrics import drift_reduction, error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
 from insthermal.rotation import quat_to_euler
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
@@ -341,13 +341,6 @@ def calibrate(scn):
     return models, lab
 
 
-def _drift_reduction(b_true, f, t_s, window_s=60.0):
-    before = window_average(t_s, b_true - b_true.mean(axis=0), window_s)
-    r = b_true - f
-    after = window_average(t_s, r - r.mean(axis=0), window_s)
-    return np.std(before, axis=0) / np.std(after, axis=0)
-
-
 def run_scenario(scn: Scenario, progress=None):
     """Run every variant of a scenario.
 
@@ -414,7 +407,7 @@ def run_scenario(scn: Scenario, progress=None):
             warnings.simplefilter("ignore", ExtrapolationWarning)
             for key, m in models.items():
                 f = m.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
-                red = _drift_reduction(b_true, f, any_res.t_s)
+                red = drift_reduction(any_res.t_s, b_true, b_true - f, 60.0)
                 if key == "rbf":
                     rbf.update(train_nmse=m.train_nmse_, drift_reduction=red, model=m)
                 else:
