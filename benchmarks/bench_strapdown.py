@@ -20,7 +20,7 @@ import numpy as np
 def compile_time():
     """One-off compile: import + first call in a fresh process with an empty numba cache."""
     code = ("import time; t=time.perf_counter(); import numpy as np; from sim import trajectory as tj;"
-            "from sim.strapdown import mechanize; tr=tj.static(1,100,40.0); d=tr.increments();"
+            "from insthermal.strapdown import mechanize; tr=tj.static(1,100,40.0); d=tr.increments();"
             "mechanize(tr.initial_state(),*d,tr.dt); print(time.perf_counter()-t)")
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=d)
@@ -31,7 +31,7 @@ def compile_time():
 def plain_python_seconds_per_hour(kind, seconds=60):
     """The same kernel with numba disabled (NUMBA_DISABLE_JIT=1): a plain Python loop, scaled to 1 h."""
     code = (
-        "import time; from sim import trajectory as tj; from sim.strapdown import mechanize;"
+        "import time; from sim import trajectory as tj; from insthermal.strapdown import mechanize;"
         f"tr = tj.static({seconds}, 100, 40.0) if '{kind}' == 'static' else "
         f"tj.manoeuvre(tj.LAND_VEHICLE, {seconds}, 100, 40.0, heading_deg=30);"
         "d = tr.increments(); t = time.perf_counter(); mechanize(tr.initial_state(), *d, tr.dt, store_every=100);"
@@ -88,9 +88,9 @@ def numpy_loop(state, dth, dv, dt):
 
 
 def main():
+    from insthermal.strapdown import mechanize
     from sim import trajectory as tj
     from sim.imu import ImuErrorModel, get_preset
-    from sim.strapdown import mechanize
     from sim.thermal import ThermalProfile, simulate_thermal
 
     print(f"one-off JIT compile (fresh cache, incl. imports): {compile_time():.1f} s")

@@ -6,7 +6,10 @@ Contract (stable)::
                    [--width W] [--rho R] [--inputs temperature|temperature+rate] [--gyro-unit U]
     insthermal compensate RECORD.csv -m MODEL.json -o OUT.csv
     insthermal evaluate RECORD.csv -m MODEL.json [--window-s S] [--json]
-    insthermal simulate SCENARIO.toml -o OUTDIR [--json] [--runs N] [--scheduler ADDRESS]
+    insthermal navigate RECORD.csv [-m MODEL.json] [--position FIX.csv] [--velocity VEL.csv]
+                   [--zupt all|INTERVALS.csv] [--init-llh LAT,LON,H] [--init-rpy R,P,Y | --align-s S] -o OUTDIR
+    insthermal compare SOLUTION.csv TRUTH.csv [--json]
+    insthermal simulate SCENARIO.toml -o OUTDIR [--json] [--runs N] [--scheduler ADDRESS] [--records]
     insthermal demo [--runs N] [--scheduler ADDRESS] [--paper]
 
 Exit status 0 on success, 2 on bad input (with one line on stderr naming the problem).
@@ -21,7 +24,7 @@ import warnings
 
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
-from insthermal.records import RecordWarning, read_record_csv, write_record_csv
+from insthermal.records import RecordWarning, check_outputs, read_record_csv, write_record_csv
 from insthermal.selection import load_model
 from insthermal.units import GYRO_UNITS, gyro_unit_factor
 
@@ -35,7 +38,7 @@ def _add_read_opts(p):
 
 def _read(path, a):
     return read_record_csv(path, gyro_unit=a.gyro_unit, drop_nonfinite=a.drop_nan, skip_s=a.skip_s,
-                           until_s=a.until_s)
+                           until_s=a.until_s, carry=a.cmd == "compensate")
 
 
 def build_parser():
@@ -81,7 +84,61 @@ def build_parser():
     sm = sub.add_parser("simulate", help="run a scenario end to end (sim/scenarios/*.toml)")
     sm.add_argument("scenario", metavar="SCENARIO.toml")
     sm.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    sm.add_argument("--records", action="store_true",
+                    help="also write the test run as files (OUTDIR/records: imu.csv, aiding, truth.csv, calibration "
+                         "record, model) that `insthermal navigate` reproduces the variants from")
     _add_campaign_opts(sm)
+
+    nv = sub.add_parser("navigate", help="run the INS + residual-bias filter on an IMU record and its aiding",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                        epilog="example: insthermal navigate imu.csv -m fog.json --position gnss.csv "
+                               "--velocity gnss_vel.csv --align-s 300 -o nav")
+    nv.add_argument("record", metavar="RECORD.csv",
+                    help="time_s, gyro_x..z, accel_x..z[, temperature_c]; rates unless --increments")
+    nv.add_argument("-m", "--model", default=None, metavar="MODEL.json", help="thermal model (needs temperature_c)")
+    nv.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    nv.add_argument("--gyro-unit", default="deg/h", help=f"gyro rate unit: {', '.join(GYRO_UNITS)}")
+    nv.add_argument("--accel-unit", default="m/s2", help="accelerometer unit: m/s2, g, mg")
+    nv.add_argument("--increments", action="store_true",
+                    help="the IMU columns are angle (rad) and velocity (m/s) increments over each row's interval")
+    nv.add_argument("--position", default=None, metavar="FIX.csv",
+                    help="position fixes: time_s, latitude_deg, longitude_deg, height_m[, sigma_m]")
+    nv.add_argument("--velocity", default=None, metavar="VEL.csv",
+                    help="velocity fixes: time_s, v_north_mps, v_east_mps, v_down_mps[, sigma_mps]")
+    nv.add_argument("--zupt", default=None, metavar="all|INTERVALS.csv",
+                    help="zero-velocity updates over the whole record, or over start_s, end_s intervals")
+    nv.add_argument("--position-sigma", type=float, default=1.0, help="position σ where the file has none, m")
+    nv.add_argument("--velocity-sigma", type=float, default=0.05, help="velocity σ where the file has none, m/s")
+    nv.add_argument("--zupt-sigma", type=float, default=0.01, help="ZUPT σ (residual motion), m/s")
+    nv.add_argument("--zupt-rate", type=float, default=1.0, help="ZUPT rate inside the intervals, Hz")
+    nv.add_argument("--init-llh", default=None, metavar="LAT,LON,H",
+                    help="initial position, deg, deg, m (default: the first position fix)")
+    nv.add_argument("--init-vel", default=None, metavar="VN,VE,VD", help="initial NED velocity, m/s (default 0)")
+    g = nv.add_mutually_exclusive_group()
+    g.add_argument("--init-rpy", default=None, metavar="R,P,Y", help="initial roll, pitch, yaw, deg")
+    g.add_argument("--align-s", type=float, default=300.0,
+                   help="static coarse alignment over the first S seconds (levelling + gyrocompassing)")
+    nv.add_argument("--vertical", choices=("auto", "free", "hold"), default="auto",
+                    help="vertical channel; auto holds it when there is no aiding")
+    nv.add_argument("--output-interval-s", type=float, default=1.0, help="solution (and propagation) interval, s")
+    nv.add_argument("--gyro-arw", type=float, default=0.002, help="filter: gyro angle random walk, deg/√h")
+    nv.add_argument("--accel-vrw", type=float, default=2.5e-5, help="filter: accelerometer VRW, m/s/√h")
+    nv.add_argument("--gyro-bias-sigma", type=float, default=0.01,
+                    help="filter: σ of the residual gyro bias, deg/h (Gauss–Markov)")
+    nv.add_argument("--gyro-bias-tau-s", type=float, default=3600.0, help="filter: its correlation time, s")
+    nv.add_argument("--accel-bias-sigma", type=float, default=25.0, help="filter: accelerometer bias σ, µg")
+    nv.add_argument("--init-tilt-sigma", type=float, default=None,
+                    help="filter: initial roll/pitch σ, deg (default: from the alignment, or 0.005)")
+    nv.add_argument("--init-heading-sigma", type=float, default=None,
+                    help="filter: initial heading σ, deg (default: from the alignment, or 0.05)")
+    nv.add_argument("--init-pos-sigma", type=float, default=1.0, help="filter: initial position σ, m")
+    nv.add_argument("--init-vel-sigma", type=float, default=0.01, help="filter: initial velocity σ, m/s")
+    nv.add_argument("--no-plots", action="store_true", help="do not write figures")
+
+    cp = sub.add_parser("compare", help="error statistics of a solution against a reference (truth) solution")
+    cp.add_argument("solution", metavar="SOLUTION.csv")
+    cp.add_argument("truth", metavar="TRUTH.csv")
+    cp.add_argument("--json", action="store_true", help="machine-readable output")
 
     d = sub.add_parser("demo", help="the main job: the default scenario end to end")
     d.add_argument("-o", "--output", default="insthermal-out", metavar="OUTDIR")
@@ -101,6 +158,7 @@ def _add_campaign_opts(p):
 
 
 def _cmd_fit(a):
+    check_outputs([a.output], a.records)
     recs = [_read(p, a) for p in a.records]
     robust = None if a.robust == "none" else a.robust
     if a.select == "auto":
@@ -150,6 +208,7 @@ def _predict(m, r):
 
 
 def _cmd_compensate(a):
+    check_outputs([a.output], [a.record, a.model])
     m = load_model(a.model)
     r = _read(a.record, a)
     bias, flags = _predict(m, r)
@@ -237,13 +296,23 @@ def _simulate(scn, a):
 
     if a.runs < 1:
         raise ValueError(f"--runs must be at least 1, got {a.runs}")
+    from insthermal.records import check_output_dir
+
+    check_output_dir(a.output)
     quiet = a.no_progress or a.json
     if a.runs == 1 and a.scheduler is None:
         stages = ["calibration"] + list(scn["compensation"]["variants"])
         with tqdm(total=len(stages), desc=scn.name, disable=quiet, file=sys.stderr) as bar:
             res = run_scenario(scn, progress=lambda label: (bar.set_postfix_str(label), bar.update()))
-        summary = write_outputs(res, a.output)
+        if getattr(a, "records", False):
+            from sim.campaign import write_records
+
+            summary = write_outputs(res, a.output, extra=lambda d: write_records(res, d))
+        else:
+            summary = write_outputs(res, a.output)
     else:
+        if getattr(a, "records", False):
+            raise ValueError("--records writes the files of one run; it cannot be combined with --runs or --scheduler")
         with tqdm(total=a.runs, desc=f"{scn.name} × {a.runs}", disable=quiet, file=sys.stderr) as bar:
             sums = run_campaign(scn, a.runs, workers=a.workers, scheduler=a.scheduler, progress=bar.update)
         summary = write_campaign(sums, a.output)
@@ -280,8 +349,10 @@ def _cmd_demo(a):
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     a = build_parser().parse_args(argv)
+    from insthermal.navcli import cmd_compare, cmd_navigate
+
     cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate,
-            "simulate": _cmd_simulate, "demo": _cmd_demo}
+            "simulate": _cmd_simulate, "demo": _cmd_demo, "navigate": cmd_navigate, "compare": cmd_compare}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)
@@ -290,6 +361,9 @@ def main(argv=None):
     except (ValueError, OSError, RuntimeError) as e:
         print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -8,27 +8,22 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["attitude_errors", "bias_tracking", "temperature_profile", "campaign_spread", "before_after"]
+__all__ = ["navigation_solution",
+           "attitude_errors", "bias_tracking", "temperature_profile", "campaign_spread", "before_after"]
 
 
-def _plt():
-    import matplotlib
+def _figure(rows=1, cols=1, figsize=(9, 4), **kw):
+    """A Figure and its axes on matplotlib's object-oriented API: no pyplot state, the user's backend untouched."""
+    from matplotlib.figure import Figure
 
-    if matplotlib.get_backend().lower() not in ("agg", "module://matplotlib_inline.backend_inline"):
-        try:
-            matplotlib.use("Agg")
-        except Exception:  # pragma: no cover - an interactive backend already in use
-            pass
-    import matplotlib.pyplot as plt
-
-    return plt
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(rows, cols, **kw)
 
 
 def _finish(fig, path):
     fig.tight_layout()
     if path is not None:
         fig.savefig(path, dpi=110)
-        _plt().close(fig)
     return fig
 
 
@@ -41,9 +36,8 @@ def attitude_errors(series, path=None, unit="arcmin"):
     path : str, optional
     unit : {'arcmin', 'deg'}
     """
-    plt = _plt()
     k = 60.0 if unit == "arcmin" else 1.0
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig, axes = _figure(3, 1, figsize=(9, 7.5), sharex=True)
     for name, (t, e) in series.items():
         for i, ax in enumerate(axes):
             ax.plot(np.asarray(t) / 60.0, np.asarray(e)[:, i] * k, label=name, lw=1.0)
@@ -64,8 +58,7 @@ def bias_tracking(t_s, truth_dph, estimates, path=None):
     truth_dph : ndarray (K, 3)
     estimates : dict of str → ndarray (K, 3), deg/h
     """
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
+    fig, axes = _figure(3, 1, figsize=(9, 7.5), sharex=True)
     t = np.asarray(t_s) / 60.0
     for i, ax in enumerate(axes):
         ax.plot(t, truth_dph[:, i], "k", lw=1.5, label="truth")
@@ -80,8 +73,7 @@ def bias_tracking(t_s, truth_dph, estimates, path=None):
 
 def temperature_profile(t_s, temps_c, path=None):
     """Temperatures of the run (dict of label → (K,) °C)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(9, 3.5))
+    fig, ax = _figure(figsize=(9, 3.5))
     for name, T in temps_c.items():
         ax.plot(np.asarray(t_s) / 60.0, T, label=name)
     ax.set_xlabel("time [min]")
@@ -93,8 +85,7 @@ def temperature_profile(t_s, temps_c, path=None):
 
 def campaign_spread(values, path=None, label="yaw RMS [arcmin]"):
     """Spread of one metric over the runs of a campaign (dict of variant → (N,) values)."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _figure(figsize=(7, 4))
     names = list(values)
     ax.boxplot([values[n] for n in names])
     ax.set_xticks(range(1, len(names) + 1), names)
@@ -108,8 +99,7 @@ def campaign_spread(values, path=None, label="yaw RMS [arcmin]"):
 
 def before_after(t_s, before, after, path=None, unit="deg/h"):
     """Gyro output before and after compensation, per axis (K, 3 arrays)."""
-    plt = _plt()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, axes = _figure(3, 1, figsize=(9, 7), sharex=True)
     for i, ax in enumerate(axes):
         ax.plot(np.asarray(t_s) / 60.0, before[:, i], lw=0.8, label="before")
         ax.plot(np.asarray(t_s) / 60.0, after[:, i], lw=0.8, label="after")
@@ -117,4 +107,51 @@ def before_after(t_s, before, after, path=None, unit="deg/h"):
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time [min]")
+    return _finish(fig, path)
+
+
+def navigation_solution(sol, path=None):
+    """A navigation solution at a glance: attitude with ±3σ, bias estimates with ±3σ, NIS with its band.
+
+    Parameters
+    ----------
+    sol : insthermal.navigate.NavSolution
+    path : str, optional
+    """
+    from scipy.stats import chi2
+
+    from insthermal.units import DPH_TO_RPS
+
+    t = (sol.t_s - sol.t_s[0]) / 60.0
+    fig, axes = _figure(3, 1, figsize=(9, 8), sharex=True)
+    rpy = np.degrees(sol.rpy)
+    srpy = np.degrees(sol.sigma_rpy())
+    for i, lab in enumerate(("roll", "pitch", "yaw")):
+        axes[0].plot(t, rpy[:, i] - rpy[0, i], lw=1.0, label=f"{lab} − {rpy[0, i]:.2f}°")
+        if np.isfinite(srpy[:, i]).any():
+            axes[0].fill_between(t, rpy[:, i] - rpy[0, i] - 3 * srpy[:, i], rpy[:, i] - rpy[0, i] + 3 * srpy[:, i],
+                                 alpha=0.15)
+    axes[0].set_ylabel("attitude change [deg]\n(band ±3σ)")
+    axes[0].legend(fontsize=8, ncol=3)
+    b = sol.gyro_bias / DPH_TO_RPS
+    for i, a in enumerate("xyz"):
+        axes[1].plot(t, b[:, i], lw=1.0, label=f"gyro {a}: f(T) + b̂")
+        s = sol.sigma[:, 9 + i] / DPH_TO_RPS
+        if np.isfinite(s).any():
+            axes[1].fill_between(t, b[:, i] - 3 * s, b[:, i] + 3 * s, alpha=0.15)
+    axes[1].set_ylabel("gyro bias removed [deg/h]\n(band ±3σ of b̂)")
+    axes[1].legend(fontsize=8, ncol=3)
+    ok = np.isfinite(sol.nis)
+    if ok.any():
+        axes[2].semilogy(t[ok], np.maximum(sol.nis[ok], 1e-6), ".", ms=2, label="NIS")
+        dof = int(np.median(sol.nis_dof[ok]))
+        lo, hi = chi2.ppf([0.025, 0.975], dof)
+        axes[2].axhline(lo, color="k", lw=0.8, ls="--", label=f"95 % χ²({dof}) band")
+        axes[2].axhline(hi, color="k", lw=0.8, ls="--")
+        axes[2].legend(fontsize=8)
+    axes[2].set_ylabel("NIS [-]")
+    axes[-1].set_xlabel("time since start [min]")
+    fig.suptitle(f"{sol.info.get('name', 'solution')}: {'filtered' if sol.info.get('filter') else 'free inertial'}")
+    for ax in axes:
+        ax.grid(alpha=0.3)
     return _finish(fig, path)

@@ -24,6 +24,7 @@ __all__ = [
     "read_record_csv",
     "write_record_csv",
     "validate_series",
+    "read_table_csv",
     "block_average",
     "temperature_rate",
     "find_gaps",
@@ -169,7 +170,126 @@ class ThermalRecord:
         return self.select(m)
 
 
-def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, until_s=None):
+def _open_text(path, name):
+    """Open a CSV as UTF-8 text (a UTF-8 byte-order mark is accepted); other encodings are named."""
+    try:
+        fh = open(path, newline="", encoding="utf-8-sig")
+        head = fh.read(1 << 16)
+        fh.seek(0)
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{name}: not UTF-8 text (byte 0x{e.object[e.start]:02x} at offset {e.start}); "
+                         "save it as UTF-8") from None
+    if "\x00" in head:
+        raise ValueError(f"{name}: not a text CSV (NUL bytes; UTF-16 or binary?); save it as UTF-8")
+    return fh
+
+
+def _parse_header(line, name):
+    header = [h.strip().strip('"').strip() for h in line.rstrip("\r\n").split(",")]
+    if not line.strip():
+        raise ValueError(f"{name}: empty file, expected a header row")
+    dup = sorted({h for h in header if header.count(h) > 1})
+    if dup:
+        raise ValueError(f"{name}: duplicate column name(s) {', '.join(dup)}")
+    return header
+
+
+def _locate_bad_field(path, header, cols, name):
+    """Slow scan (error path only): the first row, column and text that is not a number."""
+    with _open_text(path, name) as fh:
+        reader = csv.reader(fh)
+        next(reader)
+        for i, row in enumerate(reader, start=2):
+            if not row or not any(x.strip() for x in row):
+                continue
+            if len(row) != len(header):
+                return f"{name}: row {i}: {len(row)} fields, the header has {len(header)}"
+            for c in cols:
+                v = row[header.index(c)].strip()
+                if not v:
+                    continue
+                try:
+                    float(v)
+                except ValueError:
+                    return f"{name}: row {i}, column {c}: not a number: {v!r}; expected a decimal number"
+    return None
+
+
+def read_table_csv(path, required, optional=(), carry=False, name=None):
+    """Read the numeric columns of a CSV with numpy's C parser.
+
+    Parameters
+    ----------
+    path : str or path-like
+    required : sequence of str
+        Columns that must be present (read as float64).
+    optional : sequence of str
+        Numeric columns read when present.
+    carry : bool
+        Also return every other column as text (for writing back).
+    name : str, optional
+        Name used in messages (default: the path).
+
+    Returns
+    -------
+    header : list of str
+        Column names in file order.
+    data : dict of str → ndarray, shape (N,)
+        float64; empty fields are NaN.
+    extra : dict of str → ndarray of str, shape (N,)
+        Carried columns (empty unless ``carry``).
+
+    Raises
+    ------
+    ValueError
+        Missing or duplicate columns, a field that is not a number (file, 1-based row counting the
+        header as row 1, column), rows with the wrong number of fields, no data rows.
+    """
+    name = str(path) if name is None else name
+    with _open_text(path, name) as fh:
+        try:
+            header = _parse_header(fh.readline(), name)
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{name}: not UTF-8 text (byte 0x{e.object[e.start]:02x}); save it as UTF-8") from None
+        missing = [c for c in required if c not in header]
+        if missing:
+            raise ValueError(f"{name}: missing column(s) {', '.join(missing)}; found {', '.join(header)}")
+        cols = list(required) + [c for c in optional if c in header]
+        use = [header.index(c) for c in cols]
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "input contained no data" is raised below
+                a = np.loadtxt(fh, delimiter=",", usecols=use, ndmin=2, comments=None, dtype=float)
+        except UnicodeDecodeError as e:
+            raise ValueError(f"{name}: not UTF-8 text (byte 0x{e.object[e.start]:02x}); save it as UTF-8") from None
+        except ValueError as e:
+            if "''" in str(e):
+                a = None  # empty fields: read again, empty → NaN (slow path; the caller decides about NaN)
+            else:
+                raise ValueError(_locate_bad_field(path, header, cols, name) or f"{name}: {e}") from None
+    if a is None:
+        with _open_text(path, name) as fh:
+            fh.readline()
+            conv = {j: (lambda x: float(x) if x.strip() else np.nan) for j in use}
+            try:
+                a = np.loadtxt(fh, delimiter=",", usecols=use, ndmin=2, comments=None, dtype=float, converters=conv)
+            except ValueError as e:
+                raise ValueError(_locate_bad_field(path, header, cols, name) or f"{name}: {e}") from None
+    if a.shape[0] == 0:
+        raise ValueError(f"{name}: no data rows")
+    data = {c: np.ascontiguousarray(a[:, i]) for i, c in enumerate(cols)}
+    extra = {}
+    if carry:
+        other = [i for i, h in enumerate(header) if h not in cols]
+        if other:
+            with _open_text(path, name) as fh:
+                rows = [r for r in csv.reader(fh) if r and any(x.strip() for x in r)][1:]
+            for i in other:
+                extra[header[i]] = np.asarray([r[i] for r in rows], dtype=object)
+    return header, data, extra
+
+
+def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, until_s=None, carry=True):
     """Read a record CSV.
 
     Parameters
@@ -183,6 +303,9 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
         Drop rows with missing/NaN/inf numbers (with a warning) instead of raising.
     skip_s, until_s : float, optional
         Keep only ``skip_s ≤ t − t0 < until_s``.
+    carry : bool
+        Keep the other columns (as text) for writing back; ``False`` saves memory when they are
+        not needed (fit, evaluate).
 
     Returns
     -------
@@ -191,43 +314,12 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     factor = gyro_unit_factor(gyro_unit)
     unit = canonical_gyro_unit(gyro_unit)
     name = str(path)
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise ValueError(f"{name}: empty file, expected a header row") from None
-        missing = [c for c in REQUIRED_COLUMNS if c not in header]
-        if missing:
-            raise ValueError(f"{name}: missing column(s) {', '.join(missing)}; found {', '.join(header)}")
-        dup = sorted({h for h in header if header.count(h) > 1})
-        if dup:
-            raise ValueError(f"{name}: duplicate column name(s) {', '.join(dup)}")
-        rows = [r for r in reader if r and any(x.strip() for x in r)]
-    if not rows:
-        raise ValueError(f"{name}: no data rows")
-    short = [i + 1 for i, r in enumerate(rows) if len(r) != len(header)]
-    if short:
-        raise ValueError(f"{name}: {len(short)} row(s) do not have {len(header)} fields, first data row {short[0]}")
-    cols = list(zip(*rows, strict=True))
-
-    def _num(cname):
-        raw = cols[header.index(cname)]
-        out = np.empty(len(raw))
-        for i, v in enumerate(raw):
-            v = v.strip()
-            try:
-                out[i] = float(v) if v else np.nan
-            except ValueError:
-                raise ValueError(f"{name}: column {cname!r}, data row {i + 1}: not a number: {v!r}") from None
-        return out
-
-    t = _num("time_s")
-    T = _num("temperature_c")
-    g = np.column_stack([_num(c) for c in GYRO_COLUMNS]) * factor
-    extra = {h: np.asarray(cols[i], dtype=object) for i, h in enumerate(header) if h not in REQUIRED_COLUMNS}
-    t, T, g, keep = validate_series(t, T, g, name, drop_nonfinite=drop_nonfinite)
-    rec = ThermalRecord(t, T, g, name=name, gyro_unit=unit, columns=tuple(header),
+    header, d, extra = read_table_csv(path, REQUIRED_COLUMNS, carry=carry, name=name)
+    g = np.column_stack([d[c] for c in GYRO_COLUMNS])
+    g *= factor
+    t, T, g, keep = validate_series(d["time_s"], d["temperature_c"], g, name, drop_nonfinite=drop_nonfinite)
+    rec = ThermalRecord(t, T, g, name=name, gyro_unit=unit,
+                        columns=tuple(header) if carry else REQUIRED_COLUMNS,
                         extra={k: v[keep] for k, v in extra.items()})
     gaps = find_gaps(rec.t_s)
     if gaps.size:
@@ -375,3 +467,488 @@ def temperature_rate(t_s, temp_c, window_s=120.0):
     if bad.any():
         slope[bad] = np.interp(t[bad], t[~bad], slope[~bad]) if (~bad).any() else 0.0
     return slope
+
+
+# ---------------------------------------------------------------------------------- navigation records
+NAV_COLUMNS = ("time_s",) + GYRO_COLUMNS + ("accel_x", "accel_y", "accel_z")
+"""Required columns of a navigation record CSV (``temperature_c`` is optional)."""
+POSITION_COLUMNS = ("time_s", "latitude_deg", "longitude_deg", "height_m")
+VELOCITY_COLUMNS = ("time_s", "v_north_mps", "v_east_mps", "v_down_mps")
+ZUPT_COLUMNS = ("start_s", "end_s")
+
+
+def _check_array(a, shape, name, where):
+    a = np.ascontiguousarray(a, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"{where}: `{name}` must have shape {shape}, got {a.shape}")
+    return a
+
+
+def _check_times(t, where, what="time_s"):
+    t = np.ascontiguousarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 1:
+        raise ValueError(f"{where}: `{what}` must have shape (N,) with N ≥ 1, got {t.shape}")
+    if not np.all(np.isfinite(t)):
+        k = int(np.flatnonzero(~np.isfinite(t))[0])
+        raise ValueError(f"{where}: `{what}` is not finite at row {k + 2} (1-based, header = row 1)")
+    d = np.diff(t)
+    if np.any(d <= 0):
+        k = int(np.flatnonzero(d <= 0)[0])
+        kind = "duplicate" if d[k] == 0 else "unsorted"
+        raise ValueError(f"{where}: `{what}` must be strictly increasing; {kind} time at row {k + 3} "
+                         f"(1-based, header = row 1): {t[k + 1]!r} s after {t[k]!r} s")
+    return t
+
+
+@dataclass(frozen=True)
+class NavRecord:
+    """An IMU log for navigation, SI inside, as increments.
+
+    Each row is the integral over the interval that *ends* at its time stamp; the navigation
+    starts one nominal interval before the first stamp.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (N,)
+        End of each sample's interval, s, strictly increasing and gap-free.
+    dtheta : ndarray, shape (N, 3)
+        Angle increments, rad (body frame).
+    dv : ndarray, shape (N, 3)
+        Velocity increments (specific force × interval), m/s.
+    temp_c : ndarray, shape (N,) or None
+        Temperature sensor, °C (held between its own updates), or None.
+    dt : float
+        Nominal interval, s.
+    name : str
+    """
+
+    t_s: np.ndarray
+    dtheta: np.ndarray
+    dv: np.ndarray
+    temp_c: np.ndarray = None
+    dt: float = None
+    name: str = "record"
+
+    def __post_init__(self):
+        from insthermal.strapdown import nominal_interval
+
+        t = _check_times(self.t_s, self.name)
+        if t.size < 2:
+            raise ValueError(f"{self.name}: needs at least 2 IMU samples, got {t.size}")
+        n = t.size
+        dth = _check_array(self.dtheta, (n, 3), "dtheta", self.name)
+        dv = _check_array(self.dv, (n, 3), "dv", self.name)
+        bad = ~(np.isfinite(dth).all(1) & np.isfinite(dv).all(1))
+        T = None
+        if self.temp_c is not None:
+            T = _check_array(self.temp_c, (n,), "temp_c", self.name)
+            bad |= ~np.isfinite(T)
+        if bad.any():
+            idx = np.flatnonzero(bad)
+            raise ValueError(f"{self.name}: {idx.size} row(s) with NaN/inf IMU or temperature values, at file rows "
+                             f"{_runs(idx + 2)} (1-based, header = row 1)")
+        dt = nominal_interval(t, self.name) if self.dt is None else float(self.dt)
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"{self.name}: `dt` must be positive, got {self.dt!r}")
+        for k, v in (("t_s", t), ("dtheta", dth), ("dv", dv), ("temp_c", T), ("dt", dt)):
+            object.__setattr__(self, k, v)
+
+    def __len__(self):
+        return self.t_s.size
+
+    @property
+    def rate_hz(self):
+        return 1.0 / self.dt
+
+    @property
+    def t0_s(self):
+        """Time of the initial state (one interval before the first stamp), s."""
+        return float(self.t_s[0] - self.dt)
+
+    @property
+    def omega_ib_b(self):
+        """Mean body rate over each sample interval, (N, 3) rad/s."""
+        return self.dtheta / self._intervals()[:, None]
+
+    @property
+    def f_ib_b(self):
+        """Mean specific force over each sample interval, (N, 3) m/s²."""
+        return self.dv / self._intervals()[:, None]
+
+    def _intervals(self):
+        d = np.empty(self.t_s.size)
+        d[0] = self.dt
+        d[1:] = np.diff(self.t_s)
+        d[np.abs(d - self.dt) <= 1e-6 * self.dt] = self.dt
+        return d
+
+    @classmethod
+    def from_rates(cls, t_s, omega_ib_b, f_ib_b, temp_c=None, name="record", dt=None):
+        """Record from rate samples (rad/s, m/s²), see :func:`insthermal.strapdown.rates_to_increments`."""
+        from insthermal.strapdown import nominal_interval, rates_to_increments
+
+        t = _check_times(t_s, name)
+        dt = nominal_interval(t, name) if dt is None else dt
+        w = _check_array(omega_ib_b, (t.size, 3), "omega_ib_b", name)
+        f = _check_array(f_ib_b, (t.size, 3), "f_ib_b", name)
+        dth, dv = rates_to_increments(t, w, f, dt)
+        return cls(t, dth, dv, temp_c, dt, name)
+
+
+def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False):
+    """Read a navigation record CSV.
+
+    Parameters
+    ----------
+    path : str or path-like
+        Columns ``time_s, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z[, temperature_c]``;
+        other columns are ignored.
+    gyro_unit : str
+        Unit of the gyro rate columns (:func:`insthermal.units.gyro_unit_factor`); ignored with
+        ``increments``.
+    accel_unit : str
+        ``m/s2``, ``g`` or ``mg``; ignored with ``increments``.
+    increments : bool
+        The columns are angle (rad) and velocity (m/s) increments over the interval ending at
+        each time stamp, not rates.
+
+    Returns
+    -------
+    NavRecord
+    """
+    from insthermal.units import accel_unit_factor
+
+    gf = gyro_unit_factor(gyro_unit)
+    af = accel_unit_factor(accel_unit)
+    name = str(path)
+    _, d, _ = read_table_csv(path, NAV_COLUMNS, optional=("temperature_c",), name=name)
+    t = d["time_s"]
+    g = np.column_stack([d[c] for c in GYRO_COLUMNS])
+    a = np.column_stack([d[c] for c in ("accel_x", "accel_y", "accel_z")])
+    T = d.get("temperature_c")
+    bad = ~(np.isfinite(t) & np.isfinite(g).all(1) & np.isfinite(a).all(1) & (True if T is None else np.isfinite(T)))
+    if bad.any():
+        idx = np.flatnonzero(bad)
+        raise ValueError(f"{name}: {idx.size} row(s) with missing/NaN/inf values at rows {_runs(idx + 2)} "
+                         "(1-based, header = row 1); an INS cannot bridge missing IMU samples")
+    if increments:
+        return NavRecord(t, g, a, T, None, name)
+    g *= gf
+    a *= af
+    return NavRecord.from_rates(t, g, a, T, name)
+
+
+def _sigma_rows(sigma, n, default, name, where):
+    if sigma is None:
+        if default is None:
+            raise ValueError(f"{where}: no `{name}` column and no default σ given")
+        sigma = default
+    s = np.asarray(sigma, dtype=float)
+    if s.ndim == 0:
+        s = np.full(n, float(s))
+    if s.ndim == 1:
+        if s.shape != (n,):
+            raise ValueError(f"{where}: `{name}` must have shape ({n},) or ({n}, 3), got {s.shape}")
+        s = np.repeat(s[:, None], 3, axis=1)
+    if s.shape != (n, 3):
+        raise ValueError(f"{where}: `{name}` must have shape ({n},) or ({n}, 3), got {s.shape}")
+    bad = ~(np.isfinite(s) & (s > 0)).all(1)
+    if bad.any():
+        raise ValueError(f"{where}: `{name}` must be positive and finite; bad at rows {_runs(np.flatnonzero(bad) + 2)}")
+    return np.ascontiguousarray(s)
+
+
+@dataclass(frozen=True)
+class PositionFixes:
+    """Position fixes (as from GNSS).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+    llh : ndarray, shape (K, 3)
+        Latitude, longitude (rad), height (m).
+    sigma_m : ndarray, shape (K, 3)
+        1σ north, east, down, m.
+    """
+
+    t_s: np.ndarray
+    llh: np.ndarray
+    sigma_m: np.ndarray = None
+    name: str = "position fixes"
+    kind = "position"
+
+    def __post_init__(self):
+        t = _check_times(self.t_s, self.name)
+        llh = _check_array(self.llh, (t.size, 3), "llh", self.name)
+        if not np.all(np.isfinite(llh)):
+            raise ValueError(f"{self.name}: positions must be finite")
+        if np.any(np.abs(llh[:, 0]) >= np.pi / 2):
+            raise ValueError(f"{self.name}: latitude must be within ±90° (in radians inside)")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "llh", llh)
+        object.__setattr__(self, "sigma_m", _sigma_rows(self.sigma_m, t.size, None, "sigma_m", self.name))
+
+
+@dataclass(frozen=True)
+class VelocityFixes:
+    """Velocity fixes (as from GNSS Doppler), NED.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+    v_n : ndarray, shape (K, 3)
+        m/s.
+    sigma_mps : ndarray, shape (K, 3)
+    """
+
+    t_s: np.ndarray
+    v_n: np.ndarray
+    sigma_mps: np.ndarray = None
+    name: str = "velocity fixes"
+    kind = "velocity"
+
+    def __post_init__(self):
+        t = _check_times(self.t_s, self.name)
+        v = _check_array(self.v_n, (t.size, 3), "v_n", self.name)
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{self.name}: velocities must be finite")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "v_n", v)
+        object.__setattr__(self, "sigma_mps", _sigma_rows(self.sigma_mps, t.size, None, "sigma_mps", self.name))
+
+
+@dataclass(frozen=True)
+class Zupt:
+    """Zero-velocity updates at given epochs.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+        Update times, s.
+    sigma_mps : ndarray, shape (K, 3)
+        1σ of the residual motion (a parked vehicle rocks; a bench does not), m/s.
+    v_n : ndarray, shape (K, 3) or None
+        The velocity the vehicle is known to have (zero; a simulator may put its draw of the
+        residual motion here).
+    """
+
+    t_s: np.ndarray
+    sigma_mps: np.ndarray = None
+    v_n: np.ndarray = None
+    name: str = "ZUPT"
+    kind = "zupt"
+
+    def __post_init__(self):
+        t = _check_times(self.t_s, self.name)
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "sigma_mps", _sigma_rows(self.sigma_mps, t.size, None, "sigma_mps", self.name))
+        v = np.zeros((t.size, 3)) if self.v_n is None else _check_array(self.v_n, (t.size, 3), "v_n", self.name)
+        object.__setattr__(self, "v_n", v)
+
+    @classmethod
+    def from_intervals(cls, intervals_s, rate_hz, sigma_mps, name="ZUPT"):
+        """ZUPT epochs every 1/rate_hz inside each [start, end] interval (s).
+
+        Parameters
+        ----------
+        intervals_s : array_like, shape (J, 2)
+            Standstill intervals, s, sorted and not overlapping.
+        rate_hz : float
+            Update rate, Hz.
+        sigma_mps : float
+        """
+        iv = np.asarray(intervals_s, dtype=float).reshape(-1, 2)
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"{name}: `rate_hz` must be positive, got {rate_hz!r}")
+        if not np.all(np.isfinite(iv)) or np.any(iv[:, 1] < iv[:, 0]):
+            raise ValueError(f"{name}: every interval needs start_s ≤ end_s (finite)")
+        if np.any(iv[1:, 0] < iv[:-1, 1]):
+            k = int(np.flatnonzero(iv[1:, 0] < iv[:-1, 1])[0])
+            raise ValueError(f"{name}: intervals must be sorted and not overlap; row {k + 3} starts at "
+                             f"{iv[k + 1, 0]!r} s before the previous one ends ({iv[k, 1]!r} s)")
+        step = 1.0 / rate_hz
+        ts = [a + step * np.arange(int(np.floor((b - a) / step + 1e-9)) + 1) for a, b in iv]
+        t = np.concatenate(ts) if ts else np.zeros(0)
+        if t.size == 0:
+            raise ValueError(f"{name}: no ZUPT epochs in the intervals")
+        return cls(t, sigma_mps, None, name)
+
+
+def read_position_csv(path, sigma_m=None):
+    """Position fixes: ``time_s, latitude_deg, longitude_deg, height_m[, sigma_m]`` → :class:`PositionFixes`.
+
+    A per-row ``sigma_m`` overrides ``sigma_m``.
+    """
+    name = str(path)
+    _, d, _ = read_table_csv(path, POSITION_COLUMNS, optional=("sigma_m",), name=name)
+    llh = np.column_stack([np.radians(d["latitude_deg"]), np.radians(d["longitude_deg"]), d["height_m"]])
+    return PositionFixes(d["time_s"], llh, d.get("sigma_m", sigma_m), name)
+
+
+def read_velocity_csv(path, sigma_mps=None):
+    """Velocity fixes: ``time_s, v_north_mps, v_east_mps, v_down_mps[, sigma_mps]`` → :class:`VelocityFixes`."""
+    name = str(path)
+    _, d, _ = read_table_csv(path, VELOCITY_COLUMNS, optional=("sigma_mps",), name=name)
+    v = np.column_stack([d[c] for c in VELOCITY_COLUMNS[1:]])
+    return VelocityFixes(d["time_s"], v, d.get("sigma_mps", sigma_mps), name)
+
+
+def read_zupt_csv(path, rate_hz, sigma_mps):
+    """Standstill intervals ``start_s, end_s`` → :class:`Zupt` epochs at ``rate_hz``."""
+    name = str(path)
+    _, d, _ = read_table_csv(path, ZUPT_COLUMNS, name=name)
+    return Zupt.from_intervals(np.column_stack([d["start_s"], d["end_s"]]), rate_hz, sigma_mps, name)
+
+
+# ---------------------------------------------------------------------------------- writing
+def check_outputs(outputs, inputs):
+    """Refuse an output path that is one of the inputs (same file once resolved).
+
+    Parameters
+    ----------
+    outputs, inputs : sequence of str or path-like
+    """
+    import os
+    from pathlib import Path
+
+    ins = {}
+    for p in inputs:
+        q = Path(p)
+        if q.exists():
+            ins[os.path.realpath(q)] = str(p)
+    for o in outputs:
+        r = os.path.realpath(Path(o))
+        if r in ins:
+            raise ValueError(f"{o}: the output would overwrite the input {ins[r]}; choose another output path")
+
+
+def atomic_write(path, write):
+    """Write a file through a temporary file beside it, fsync, then rename (all or nothing).
+
+    Parameters
+    ----------
+    path : str or path-like
+    write : callable
+        ``write(fh)`` writes the content to a text file handle.
+    """
+    import os
+    import tempfile
+    from pathlib import Path
+
+    p = Path(path)
+    d = p.parent if str(p.parent) else Path(".")
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=d)
+    try:
+        with os.fdopen(fd, "w", newline="", encoding="utf-8") as fh:
+            write(fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def write_columns_csv(path, cols, fmt="%.17g"):
+    """Write a dict of equal-length (K,) arrays as a CSV (atomically), every value finite or NaN.
+
+    Parameters
+    ----------
+    path : str or path-like
+    cols : dict of str → ndarray, shape (K,)
+    fmt : str
+        printf format of the numbers (default: round-trip exact).
+    """
+    names = list(cols)
+    arr = np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
+    if np.isinf(arr).any():
+        bad = names[int(np.flatnonzero(np.isinf(arr).any(axis=0))[0])]
+        raise ValueError(f"{path}: column {bad} holds infinite values; nothing written")
+
+    def w(fh):
+        fh.write(",".join(names) + "\n")
+        np.savetxt(fh, arr, fmt=fmt, delimiter=",")
+
+    atomic_write(path, w)
+
+
+def write_json(path, obj):
+    """Write JSON atomically; non-finite numbers are refused (JSON has none)."""
+    import json
+
+    def clean(v, where):
+        if isinstance(v, dict):
+            return {k: clean(x, f"{where}.{k}") for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x, where) for x in v]
+        if isinstance(v, float | np.floating):
+            if np.isinf(v):
+                raise ValueError(f"{path}: {where.lstrip('.')} is infinite; nothing written")
+            return None if np.isnan(v) else float(v)
+        if isinstance(v, np.integer):
+            return int(v)
+        return v
+
+    text = json.dumps(clean(obj, ""), indent=1, allow_nan=False)
+    atomic_write(path, lambda fh: fh.write(text + "\n"))
+
+
+OUTPUT_MARKER = ".insthermal-output"
+
+
+def check_output_dir(path):
+    """Check before any work that ``path`` can take a command's output set.
+
+    It must be a new directory, an empty one, or one that insthermal wrote before (it holds the
+    marker file); a directory holding other files is refused rather than replaced.
+    """
+    from pathlib import Path
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"{p}: exists and is not a directory; OUTDIR must be a directory")
+    if p.is_dir() and any(p.iterdir()) and not (p / OUTPUT_MARKER).exists():
+        raise ValueError(f"{p}: the directory holds files insthermal did not write; choose a new or empty OUTDIR "
+                         "(nothing is replaced there)")
+    return p
+
+
+class staged_output_dir:
+    """Write a set of outputs together: into a hidden directory beside OUTDIR, then swap it in.
+
+    A run leaves either the complete new set or the previous state (no stale or half-written
+    files). Use as ``with staged_output_dir(outdir) as d: ...`` and write into ``d``.
+    """
+
+    def __init__(self, path):
+        self.path = check_output_dir(path)
+
+    def __enter__(self):
+        import tempfile
+        from pathlib import Path
+
+        parent = self.path.resolve().parent
+        parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".part", dir=parent))
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb):
+        import os
+        import shutil
+
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return False
+        (self.tmp / OUTPUT_MARKER).write_text("written by insthermal; the directory is replaced by the next run\n")
+        target = self.path.resolve()
+        if target.exists():
+            old = self.tmp.with_name(self.tmp.name + ".old")
+            os.rename(target, old)
+            os.rename(self.tmp, target)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(self.tmp, target)
+        return False

@@ -78,3 +78,31 @@ def canonical_gyro_unit(unit: str, name: str = "gyro_unit") -> str:
         if _GYRO_UNITS[u] == f:
             return u
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+# Accelerometer units accepted at the edges: factor to m/s².
+_ACCEL_UNITS = {"m/s2": 1.0, "m/s^2": 1.0, "mps2": 1.0, "g": G0, "mg": 1e-3 * G0}
+ACCEL_UNITS = ("m/s2", "g", "mg")
+"""Canonical accelerometer unit names (``m/s^2`` is accepted too); g is standard gravity."""
+
+
+def accel_unit_factor(unit: str, name: str = "accel_unit") -> float:
+    """Factor converting a specific force in ``unit`` to m/s².
+
+    Parameters
+    ----------
+    unit : str
+        One of ``m/s2``, ``g``, ``mg`` (case-insensitive; ``m/s^2`` accepted).
+    name : str
+        Parameter name used in the error message.
+
+    Returns
+    -------
+    float
+    """
+    if not isinstance(unit, str):
+        raise ValueError(f"`{name}` must be a string, got {type(unit).__name__}")
+    key = unit.strip().lower().replace(" ", "").replace("²", "2")
+    if key not in _ACCEL_UNITS:
+        raise ValueError(f"`{name}`: unknown accelerometer unit {unit!r}; expected one of {', '.join(ACCEL_UNITS)}")
+    return _ACCEL_UNITS[key]

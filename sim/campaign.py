@@ -8,7 +8,6 @@ identical numbers for the same seeds.
 from __future__ import annotations
 
 import csv
-import json
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from insthermal.units import DPH_TO_RPS
 from sim.scenario import ScenarioResult, parse_scenario, run_scenario
 
 __all__ = ["run_one", "run_campaign", "aggregate", "write_outputs", "write_campaign"]
@@ -107,53 +107,154 @@ def aggregate(summaries):
     return out
 
 
-def write_outputs(res: ScenarioResult, outdir):
-    """summary.json, 1 Hz series CSVs and the PNG figures of one run."""
-    from insthermal import plots
+def write_outputs(res: ScenarioResult, outdir, extra=None):
+    """summary.json, 1 Hz series CSVs and the PNG figures of one run, written together.
 
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    ``extra(d)`` may write more files into the staged directory (``--records``).
+    """
+    from insthermal import plots
+    from insthermal.records import staged_output_dir, write_json
+
     summ = res.summary()
-    with open(out / "summary.json", "w", encoding="utf-8") as fh:
-        json.dump(summ, fh, indent=1)
-    for name, v in res.variants.items():
-        fn = out / f"series_{name.replace('+', '_')}.csv"
-        cols = {"t_s": v.t_s}
-        for i, a in enumerate(("roll", "pitch", "yaw")):
-            cols[f"{a}_err_deg"] = v.att_err_deg[:, i]
-        for i, a in enumerate(("north", "east", "down")):
-            cols[f"pos_err_{a}_m"] = v.pos_err_m[:, i]
-        for i, a in enumerate("xyz"):
-            cols[f"bias_true_{a}_dph"] = v.gyro_bias_true_dph[:, i]
-            cols[f"thermal_bias_true_{a}_dph"] = v.gyro_thermal_true_dph[:, i]
-            cols[f"bias_removed_{a}_dph"] = v.gyro_bias_est_dph[:, i]
-        _write_csv(fn, cols)
-    th = res.thermal
-    _write_csv(out / "thermal.csv", {k: th[k] for k in ("t_s", "ambient_c", "housing_c", "coil_c", "sensor_c")})
-    plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()}, out / "attitude_errors.png")
-    any_v = next(iter(res.variants.values()))
-    est = {k: v.gyro_bias_est_dph for k, v in res.variants.items() if k != "none"}
-    plots.bias_tracking(any_v.t_s, any_v.gyro_bias_true_dph, est, out / "gyro_bias.png")
-    plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "housing": th["housing_c"],
-                                          "coil": th["coil_c"], "sensor reading": th["sensor_c"]},
-                              out / "temperature.png")
+    with staged_output_dir(outdir) as out:
+        write_json(out / "summary.json", summ)
+        for name, v in res.variants.items():
+            fn = out / f"series_{name.replace('+', '_')}.csv"
+            cols = {"t_s": v.t_s}
+            for i, a in enumerate(("roll", "pitch", "yaw")):
+                cols[f"{a}_err_deg"] = v.att_err_deg[:, i]
+            for i, a in enumerate(("north", "east", "down")):
+                cols[f"pos_err_{a}_m"] = v.pos_err_m[:, i]
+            for i, a in enumerate("xyz"):
+                cols[f"bias_true_{a}_dph"] = v.gyro_bias_true_dph[:, i]
+                cols[f"thermal_bias_true_{a}_dph"] = v.gyro_thermal_true_dph[:, i]
+                cols[f"bias_removed_{a}_dph"] = v.gyro_bias_est_dph[:, i]
+            if v.solution is not None and v.solution.info.get("filter"):
+                sol = v.solution
+                srpy = np.degrees(sol.sigma_rpy())
+                for i, a in enumerate(("roll", "pitch", "yaw")):
+                    cols[f"sigma_{a}_deg"] = srpy[:, i]
+                for i, a in enumerate(("north", "east", "down")):
+                    cols[f"sigma_pos_{a}_m"] = sol.sigma[:, i]
+                for i, a in enumerate("xyz"):
+                    cols[f"sigma_bias_{a}_dph"] = sol.sigma[:, 9 + i] / DPH_TO_RPS
+                cols["nis"] = sol.nis
+            _write_csv(fn, cols)
+        th = res.thermal
+        _write_csv(out / "thermal.csv", {k: th[k] for k in ("t_s", "ambient_c", "housing_c", "coil_c", "sensor_c")})
+        plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()},
+                              out / "attitude_errors.png")
+        any_v = next(iter(res.variants.values()))
+        est = {k: v.gyro_bias_est_dph for k, v in res.variants.items() if k != "none"}
+        plots.bias_tracking(any_v.t_s, any_v.gyro_bias_true_dph, est, out / "gyro_bias.png")
+        plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "housing": th["housing_c"],
+                                              "coil": th["coil_c"], "sensor reading": th["sensor_c"]},
+                                  out / "temperature.png")
+        if extra is not None:
+            extra(out)
     return summ
 
 
-def write_campaign(summaries, outdir):
-    """summary.json (mean + spread) and the spread figure of a campaign."""
-    from insthermal import plots
+def write_records(res: ScenarioResult, outdir):
+    """The test run as the files a lab would have, in ``outdir/records``.
 
-    out = Path(outdir)
-    out.mkdir(parents=True, exist_ok=True)
+    ``imu.csv`` (rates in deg/h and m/s², the held temperature reading), the aiding
+    (``position.csv``, ``velocity.csv``; a ZUPT with the drawn residual motion of the parked vehicle
+    is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format),
+    ``truth.csv`` (true trajectory and gyro bias at the epochs), the calibration record
+    (``calibration.csv``), the fitted model(s) and ``commands.txt`` with the ``insthermal
+    navigate`` line that reproduces each variant.
+    """
+    from insthermal.records import write_columns_csv, write_record_csv
+    from insthermal.units import DPH_TO_RPS as K
+
+    r = res.records
+    d = Path(outdir) / "records"
+    d.mkdir()
+    rec, traj, truth = r["imu"], r["trajectory"], r["truth"]
+    w, f = rec.omega_ib_b, rec.f_ib_b
+    cols = {"time_s": rec.t_s}
+    for i, a in enumerate("xyz"):
+        cols[f"gyro_{a}"] = w[:, i] / K
+    for i, a in enumerate("xyz"):
+        cols[f"accel_{a}"] = f[:, i]
+    cols["temperature_c"] = rec.temp_c
+    write_columns_csv(d / "imu.csv", cols)
+    files = {}
+    for a in r["aiding"]:
+        if a.kind == "position":
+            files["position"] = "position.csv"
+            write_columns_csv(d / "position.csv", {"time_s": a.t_s, "latitude_deg": np.degrees(a.llh[:, 0]),
+                                                   "longitude_deg": np.degrees(a.llh[:, 1]), "height_m": a.llh[:, 2],
+                                                   "sigma_m": a.sigma_m[:, 0]})
+        else:
+            v = a.v_n
+            fn = "zupt_velocity.csv" if a.kind == "zupt" else "velocity.csv"
+            files["velocity"] = fn
+            write_columns_csv(d / fn, {"time_s": a.t_s, "v_north_mps": v[:, 0], "v_east_mps": v[:, 1],
+                                       "v_down_mps": v[:, 2], "sigma_mps": a.sigma_mps[:, 0]})
+    idx = truth.idx
+    rpy = np.degrees(traj.rpy(idx))
+    tcols = {"time_s": idx * traj.dt, "latitude_deg": np.degrees(traj.lat[idx]),
+             "longitude_deg": np.degrees(traj.lon[idx]), "height_m": traj.h[idx],
+             "v_north_mps": traj.v_n[idx, 0], "v_east_mps": traj.v_n[idx, 1], "v_down_mps": traj.v_n[idx, 2],
+             "roll_deg": rpy[:, 0], "pitch_deg": rpy[:, 1], "yaw_deg": rpy[:, 2]}
+    for i, a in enumerate("xyz"):
+        tcols[f"gyro_bias_{a}_dph"] = truth.gyro_bias[:, i] / K
+    for i, a in enumerate("xyz"):
+        tcols[f"gyro_bias_thermal_{a}_dph"] = truth.gyro_thermal[:, i] / K
+    write_columns_csv(d / "truth.csv", tcols)
+    if r.get("calibration") is not None:
+        write_record_csv(d / "calibration.csv", r["calibration"].record, fmt="%.17g")
+    for key, m in r.get("models", {}).items():
+        m.save(d / f"model_{key.replace('-', '_')}.json")
+    scn = res.scenario
+    aid = scn["aiding"]
+    llh = ",".join(repr(float(x)) for x in (np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
+    r0 = ",".join(repr(float(x)) for x in np.degrees(traj.rpy(np.array([0]))[0]))
+    base = (f"insthermal navigate imu.csv --init-llh={llh} --init-rpy={r0} "
+            f"--output-interval-s {1.0 / aid['rate_hz']!r}")
+    lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
+    for v in scn["compensation"]["variants"]:
+        cmd = base
+        if v.startswith("rbf"):
+            cmd += f" -m model_{'rbf_rate' if 'rate' in v else 'rbf'}.json"
+        if v.endswith("ekf"):
+            cmd += "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {aid['vertical']}"
+            cmd += " " + " ".join(_ekf_flags(res.variants[v].solution))
+        else:
+            cmd += " --vertical hold"
+        lines.append(f"{cmd} -o nav_{v.replace('+', '_')}")
+        lines.append(f"insthermal compare nav_{v.replace('+', '_')}/solution.csv truth.csv")
+    (d / "commands.txt").write_text("\n".join(lines) + "\n")
+
+
+def _ekf_flags(sol):
+    """The filter tuning of a solution as navigate flags (edge units)."""
+    from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
+
+    c = sol.info["ekf_config"]
+    r = lambda x: repr(float(x))
+    return [f"--gyro-arw {c.gyro_arw / ARW_DPSH_TO_RPSS!r}", f"--accel-vrw {c.accel_vrw / VRW_MPSSH_TO_MPSS!r}",
+            f"--gyro-bias-sigma {c.gyro_bias_sigma[0] / DPH_TO_RPS!r}", f"--gyro-bias-tau-s {c.gyro_bias_tau_s[0]!r}",
+            f"--accel-bias-sigma {c.accel_bias_sigma[0] / UG_TO_MPS2!r}",
+            f"--init-tilt-sigma {r(np.degrees(c.att_sigma_rad[0]))}",
+            f"--init-heading-sigma {r(np.degrees(c.att_sigma_rad[2]))}",
+            f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"]
+
+
+def write_campaign(summaries, outdir):
+    """summary.json (mean + spread) and the spread figure of a campaign, written together."""
+    from insthermal import plots
+    from insthermal.records import staged_output_dir, write_json
+
     agg = aggregate(summaries)
-    with open(out / "summary.json", "w", encoding="utf-8") as fh:
-        json.dump(agg, fh, indent=1)
-    with open(out / "runs.json", "w", encoding="utf-8") as fh:
-        json.dump(summaries, fh, indent=1)
-    variants = summaries[0]["variants"]
-    plots.campaign_spread({v: [60 * s[v]["attitude_error_deg"]["yaw"]["rms"] for s in summaries] for v in variants},
-                          out / "spread_yaw_rms.png")
+    with staged_output_dir(outdir) as out:
+        write_json(out / "summary.json", agg)
+        write_json(out / "runs.json", summaries)
+        variants = summaries[0]["variants"]
+        plots.campaign_spread({v: [60 * s[v]["attitude_error_deg"]["yaw"]["rms"] for s in summaries]
+                               for v in variants}, out / "spread_yaw_rms.png")
     return agg
 
 

@@ -8,7 +8,7 @@ Contract keys (more are accepted, never renamed)::
     [imu]          grade = "navigation" | "tactical" | "paper"; noise; thermal; gyro_bias_dph; accel_bias_ug
     [thermal]      profile = "warmup" | "chamber" | "constant"; ambient_c
     [calibration]  duration_s, profile, ambient_c
-    [aiding]       kind = "none" | "zupt" | "position"; rate_hz
+    [aiding]       kind = "none" | "zupt" | "position" | "gnss"; rate_hz (+ sigma, velocity_sigma_mps, vertical)
     [compensation] variants = ["none", "rbf", "ekf", "rbf+ekf"] (+ "rbf-rate+ekf")
 
 Variants all run on the *same* sensor record (same seed): ``none`` — raw gyro, no
@@ -32,10 +32,10 @@ import numpy as np
 from insthermal.ekf import EKFConfig, rbf_process_noise
 from insthermal.metrics import drift_reduction, error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
-from insthermal.rotation import quat_to_euler
+from insthermal.navigate import NavConfig, navigate
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim import trajectory as tj
-from sim.closedloop import run_closed_loop
+from sim.closedloop import initial_rpy, judge, make_aiding, make_imu_record
 from sim.imu import PRESETS, ImuErrorModel, get_preset
 from sim.lab import static_earth_rate_b, synthetic_record
 from sim.thermal import PROFILES, ThermalProfile, sensor_reading, simulate_thermal
@@ -88,8 +88,9 @@ SCHEMA = {
     "calibration": {"duration_s": (_NUM, True, None, _pos), "profile": (str, True, None, lambda v: v in PROFILES),
                     "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
                     "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean"))},
-    "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position")),
+    "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position", "gnss")),
                "rate_hz": (_NUM, False, 1.0, _pos), "sigma": (_NUM, False, None, _pos),
+               "velocity_sigma_mps": (_NUM, False, 0.05, _pos),
                "vertical": (str, False, "free", lambda v: v in ("free", "hold"))},
     "compensation": {"variants": (list, True, None, lambda v: len(v) > 0 and all(x in VARIANTS for x in v)
                                   and len(set(v)) == len(v)),
@@ -235,6 +236,8 @@ class VariantResult:
     gyro_thermal_true_dph: np.ndarray
     gyro_bias_est_dph: np.ndarray
     summary: dict
+    sigma: np.ndarray = None
+    solution: object = None
 
 
 @dataclass(frozen=True)
@@ -255,6 +258,7 @@ class ScenarioResult:
     variants: dict
     rbf: dict
     thermal: dict = field(default_factory=dict)
+    records: dict = field(default_factory=dict)
 
     def summary(self):
         """The ``summary.json`` content."""
@@ -358,17 +362,23 @@ def run_scenario(scn: Scenario, progress=None):
     run, imu_s, th, aid = scn["run"], scn["imu"], scn["thermal"], scn["aiding"]
     spec = get_preset(imu_s["grade"])
     variants = scn["compensation"]["variants"]
-    models, _ = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
+    models, cal_lab = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
     tick("calibration")
     duration = run["duration_s"]
     traj = _trajectory(scn, duration)
     sol = simulate_thermal(_profile(th), duration)
     rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
     reading = sensor_reading(sol, rng=rng_T if imu_s["noise"] else None)
+    # the records a lab would write: one IMU log shared by every variant, and the aiding
+    imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
+                        gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]))
+    m = int(round(run["imu_rate_hz"] / aid["rate_hz"]))
+    record, truth = make_imu_record(traj, imu, sol, reading, m, name=f"{scn.name} IMU")
+    aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], run["seed"] + 101, aid["velocity_sigma_mps"])
+    init = dict(init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])), init_v_n=tuple(traj.v_n[0]),
+                init_rpy=tuple(initial_rpy(traj)), output_interval_s=m * traj.dt)
     results = {}
     for v in variants:
-        imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
-                            gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]))
         model = models.get("rbf-rate" if v == "rbf-rate+ekf" else "rbf") if v.startswith("rbf") else None
         use_ekf = v.endswith("ekf")
         cfg = _ekf_config(scn, spec, residual=model is not None) if use_ekf else None
@@ -381,21 +391,25 @@ def run_scenario(scn: Scenario, progress=None):
             def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):
                 return rbf_process_noise(rate, ex, (k,) * 3, (edge,) * 3, tau)
 
-        res = run_closed_loop(traj, imu, sol, reading, model=model, ekf_config=cfg,
-                              aiding=aid["kind"] if use_ekf else "none", aid_rate_hz=aid["rate_hz"],
-                              aid_sigma=aid["sigma"], vertical=aid["vertical"] if use_ekf else "hold",
-                              seed=run["seed"] + 101, ekf_extra_q=extra_q)
-        idx = np.round(res.t_s / traj.dt).astype(int)
+        ncfg = NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
+                         gyro_bias_psd=extra_q, use_filter=use_ekf, **init)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            nav = navigate(record, aids if use_ekf else [], model, ncfg)
+        res = judge(nav, traj, truth)
+        idx = truth.idx
         # Euler-angle errors (what a user reads off the INS), yaw wrapped
-        e = quat_to_euler(_est_quats(res, traj, idx)) - traj.rpy(idx)
+        e = nav.rpy - traj.rpy(idx)
         e[:, 2] = (e[:, 2] + np.pi) % (2 * np.pi) - np.pi
         att_deg = np.degrees(e)
         summ = {"attitude_error_deg": _stats3(att_deg, ("roll", "pitch", "yaw")),
                 "position_error_m": _stats3(res.pos_err, ("north", "east", "down"))}
         if use_ekf:
             summ["gyro_bias_error_dph"] = _stats3(res.gyro_bias_err / DPH_TO_RPS, ("x", "y", "z"))
+            summ["consistency"] = {"aiding": nav.summary()["aiding"], "nis_monitor": nav.summary()["nis_monitor"]}
         results[v] = VariantResult(v, res.t_s, att_deg, res.pos_err, res.gyro_bias_true / DPH_TO_RPS,
-                                   res.gyro_thermal_true / DPH_TO_RPS, res.gyro_bias_est / DPH_TO_RPS, summ)
+                                   res.gyro_thermal_true / DPH_TO_RPS, res.gyro_bias_est / DPH_TO_RPS, summ,
+                                   sigma=res.sigma, solution=nav)
         tick(v)
     rbf = {}
     if models:
@@ -414,11 +428,6 @@ def run_scenario(scn: Scenario, progress=None):
                     rbf.update(rate_train_nmse=m.train_nmse_, rate_drift_reduction=red, rate_model=m)
     thermal = {"t_s": sol.t_s, "coil_c": sol.coil_c, "housing_c": sol.housing_c,
                "sensor_c": np.interp(sol.t_s, *reading), "ambient_c": sol.extras["ambient_c"]}
-    return ScenarioResult(scn, results, rbf, thermal)
-
-
-def _est_quats(res, traj, idx):
-    """Estimated attitude at the epochs from ψ and the truth: q_est = q(ψ) ⊗ q_true."""
-    from insthermal.rotation import quat_mult, rotvec_to_quat
-
-    return quat_mult(rotvec_to_quat(res.att_err), traj.q_nb[idx])
+    return ScenarioResult(scn, results, rbf, thermal,
+                          records={"imu": record, "aiding": aids, "truth": truth, "trajectory": traj,
+                                   "models": models, "calibration": cal_lab, "reading": reading})

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from insthermal.rotation import euler_to_quat, quat_to_euler
+from insthermal.strapdown import NavState
 from insthermal.units import DEG
-from sim.strapdown import NavState, _ideal_increments_kernel, _integrate_position_kernel
+from sim.strapdown import _ideal_increments_kernel, _integrate_position_kernel
 
 __all__ = ["Segment", "Trajectory", "static", "manoeuvre", "LAND_VEHICLE", "TURNTABLE", "SEGMENT_KINDS"]
 

@@ -72,7 +72,7 @@ def test_time_order(tmp_path):
 
 def test_not_a_number(tmp_path):
     rows = [[0, 20, 1, 2, 3], [1, "warm", 1, 2, 3]]
-    with pytest.raises(ValueError, match="temperature_c.*row 2.*'warm'"):
+    with pytest.raises(ValueError, match="row 3, column temperature_c: not a number: 'warm'"):
         read_record_csv(_write(tmp_path / "a.csv", HDR, rows))
 
 

@@ -15,10 +15,10 @@ from insthermal.rotation import (
     rotvec_to_quat,
     small_angle_error,
 )
+from insthermal.strapdown import NavState, mechanize
 from insthermal.units import ARCSEC, DEG, DPH_TO_RPS, UG_TO_MPS2
 from sim import trajectory as tj
 from sim.imu import ImuErrorModel, get_preset
-from sim.strapdown import NavState, mechanize
 from sim.thermal import ThermalParams, ThermalProfile, simulate_thermal
 
 angles = st.floats(-3.0, 3.0)

@@ -1,0 +1,234 @@
+"""``insthermal navigate`` and ``insthermal compare``: the navigator on files.
+
+Contract::
+
+    insthermal navigate RECORD.csv [-m MODEL.json] [--position FIX.csv] [--velocity VEL.csv]
+                        [--zupt all|INTERVALS.csv] [--init-llh LAT,LON,H] [--init-rpy R,P,Y | --align-s S]
+                        -o OUTDIR
+        → OUTDIR/solution.csv, summary.json, figures
+    insthermal compare SOLUTION.csv TRUTH.csv [--json]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import warnings
+
+import numpy as np
+
+from insthermal.units import ARW_DPSH_TO_RPSS, DEG, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
+
+__all__ = ["cmd_navigate", "cmd_compare", "compare_solutions", "SOLUTION_COLUMNS"]
+
+SOLUTION_COLUMNS = ("time_s", "latitude_deg", "longitude_deg", "height_m", "v_north_mps", "v_east_mps", "v_down_mps",
+                    "roll_deg", "pitch_deg", "yaw_deg")
+
+
+def _triple(text, flag):
+    try:
+        v = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"{flag} must be three comma-separated numbers, got {text!r}")
+    return v
+
+
+def _positive(v, flag):
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{flag} must be a positive number, got {v!r}")
+    return v
+
+
+def _ekf_config(a, alignment_sigmas=None):
+    from insthermal.ekf import EKFConfig
+
+    for flag in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "gyro_bias_tau_s", "accel_bias_sigma", "init_pos_sigma",
+                 "init_vel_sigma"):
+        _positive(getattr(a, flag), "--" + flag.replace("_", "-"))
+    tilt = a.init_tilt_sigma
+    head = a.init_heading_sigma
+    if alignment_sigmas is not None:
+        tilt = alignment_sigmas[0] if tilt is None else tilt
+        head = alignment_sigmas[1] if head is None else head
+    tilt = 0.005 if tilt is None else _positive(tilt, "--init-tilt-sigma")
+    head = 0.05 if head is None else _positive(head, "--init-heading-sigma")
+    return EKFConfig(gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
+                     gyro_bias_sigma=(a.gyro_bias_sigma * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(a.gyro_bias_tau_s,) * 3,
+                     accel_bias_sigma=(a.accel_bias_sigma * UG_TO_MPS2,) * 3, pos_sigma_m=a.init_pos_sigma,
+                     vel_sigma_mps=a.init_vel_sigma, att_sigma_rad=(tilt * DEG, tilt * DEG, head * DEG))
+
+
+def cmd_navigate(a):
+    """``insthermal navigate``: record + aiding (+ model) → OUTDIR/solution.csv, summary.json, figures."""
+    from insthermal.navigate import NavConfig, navigate
+    from insthermal.records import (
+        Zupt,
+        check_output_dir,
+        check_outputs,
+        read_nav_csv,
+        read_position_csv,
+        read_velocity_csv,
+        read_zupt_csv,
+        staged_output_dir,
+        write_columns_csv,
+        write_json,
+    )
+    from insthermal.selection import load_model
+
+    inputs = [a.record] + [p for p in (a.model, a.position, a.velocity) if p] + \
+        ([a.zupt] if a.zupt not in (None, "all") else [])
+    check_outputs([a.output], inputs)
+    check_output_dir(a.output)
+    _positive(a.output_interval_s, "--output-interval-s")
+    model = load_model(a.model) if a.model else None
+    rec = read_nav_csv(a.record, gyro_unit=a.gyro_unit, accel_unit=a.accel_unit, increments=a.increments)
+    if model is not None and rec.temp_c is None:
+        raise ValueError(f"{a.record}: -m {a.model} needs a temperature_c column, and the record has none")
+    aids = []
+    if a.position:
+        aids.append(read_position_csv(a.position, _positive(a.position_sigma, "--position-sigma")))
+    if a.velocity:
+        aids.append(read_velocity_csv(a.velocity, _positive(a.velocity_sigma, "--velocity-sigma")))
+    if a.zupt:
+        _positive(a.zupt_rate, "--zupt-rate")
+        _positive(a.zupt_sigma, "--zupt-sigma")
+        if a.zupt == "all":
+            aids.append(Zupt.from_intervals([[rec.t0_s + 1.0 / a.zupt_rate, rec.t_s[-1]]], a.zupt_rate, a.zupt_sigma,
+                                            "ZUPT (whole record)"))
+        else:
+            aids.append(read_zupt_csv(a.zupt, a.zupt_rate, a.zupt_sigma))
+    init_llh = None
+    if a.init_llh:
+        la, lo, h = _triple(a.init_llh, "--init-llh")
+        if abs(la) >= 90:
+            raise ValueError(f"--init-llh latitude must be within ±90°, got {la!r}")
+        init_llh = (la * DEG, lo * DEG, h)
+    init_v = tuple(_triple(a.init_vel, "--init-vel")) if a.init_vel else None
+    init_rpy = tuple(x * DEG for x in _triple(a.init_rpy, "--init-rpy")) if a.init_rpy else None
+    align_sig = None
+    if init_rpy is None:
+        # the alignment's own accuracy is the filter's initial attitude σ: tilt b/g, heading ε/(Ω cos L)
+        lat = init_llh[0] if init_llh else (aids[0].llh[0, 0] if aids and aids[0].kind == "position" else 0.7)
+        from insthermal.earth import OMEGA_IE
+
+        tilt = math.degrees(a.accel_bias_sigma * UG_TO_MPS2 / 9.8)
+        head = math.degrees(min(math.pi, a.gyro_bias_sigma * DPH_TO_RPS / (OMEGA_IE * max(math.cos(lat), 1e-3))))
+        align_sig = (tilt, head)
+    cfg = NavConfig(ekf=_ekf_config(a, align_sig), init_llh=init_llh, init_v_n=init_v, init_rpy=init_rpy,
+                    align_s=_positive(a.align_s, "--align-s"), vertical=a.vertical,
+                    output_interval_s=a.output_interval_s)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sol = navigate(rec, aids, model, cfg)
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    summ = sol.summary()
+    summ["warnings"] = [str(w.message) for w in caught]
+    with staged_output_dir(a.output) as d:
+        write_columns_csv(d / "solution.csv", sol.to_columns())
+        write_json(d / "summary.json", summ)
+        if not a.no_plots:
+            from insthermal import plots
+
+            plots.navigation_solution(sol, d / "solution.png")
+    print(f"{rec.name}: {len(rec)} IMU samples at {rec.rate_hz:g} Hz, {len(sol)} epochs"
+          + ("" if not sol.info["filter"] else ", filter on"))
+    for kind, st in summ["aiding"].items():
+        print(f"  {kind:<9} {st['used']} updates ({st['skipped']} skipped, {st['dropped_outside_record']} outside), "
+              f"mean NIS {st['mean_nis']:.2f} (dof {st['nis_dof']}), "
+              f"{100 * st['nis_in_95']:.0f} % inside the 95 % band")
+    f = summ["final"]
+    print(f"  final: {f['latitude_deg']:.7f}° {f['longitude_deg']:.7f}° {f['height_m']:.2f} m, "
+          f"roll {f['roll_deg']:.4f}° pitch {f['pitch_deg']:.4f}° yaw {f['yaw_deg']:.4f}°")
+    print(f"wrote {a.output}/solution.csv, summary.json" + ("" if a.no_plots else ", solution.png"))
+    return 0
+
+
+def _read_solution(path, need_bias=False):
+    from insthermal.records import read_table_csv
+
+    opt = tuple(f"gyro_bias_{a}_dph" for a in "xyz")
+    _, d, _ = read_table_csv(path, ("time_s", "latitude_deg", "longitude_deg", "height_m", "roll_deg", "pitch_deg",
+                                    "yaw_deg"), optional=opt, name=str(path))
+    t = d["time_s"]
+    if np.any(np.diff(t) <= 0):
+        k = int(np.flatnonzero(np.diff(t) <= 0)[0])
+        raise ValueError(f"{path}: time_s must be strictly increasing; row {k + 3} (1-based, header = row 1)")
+    return d
+
+
+def compare_solutions(sol, ref):
+    """Error statistics of a solution against a reference, both as column dicts (edge units).
+
+    The reference is interpolated to the solution times (angles unwrapped); solution epochs outside
+    the reference's span are not compared.
+
+    Returns
+    -------
+    dict
+        ``attitude_error_deg`` → roll/pitch/yaw → rms/max/final, ``position_error_m`` →
+        north/east/down, and with bias columns in both ``gyro_bias_error_dph`` → x/y/z.
+    """
+    from insthermal import earth
+    from insthermal.metrics import error_stats
+
+    t, tr = sol["time_s"], ref["time_s"]
+    tol = 1e-6 * max(1.0, float(np.abs(tr).max()))
+    inside = (t >= tr[0] - tol) & (t <= tr[-1] + tol)
+    if inside.sum() < 1:
+        raise ValueError(f"the solution ({t[0]:.3f}–{t[-1]:.3f} s) and the reference ({tr[0]:.3f}–{tr[-1]:.3f} s) "
+                         "do not overlap")
+    t = t[inside]
+
+    def at(name, angle=False):
+        y = ref[name]
+        if angle:
+            y = np.degrees(np.unwrap(np.radians(y)))
+        return np.interp(t, tr, y)
+
+    lat_r = np.radians(at("latitude_deg"))
+    h_r = at("height_m")
+    rn, re = np.vectorize(earth.radii)(lat_r)
+    dlat = np.radians(sol["latitude_deg"][inside]) - lat_r
+    dlon = np.radians(sol["longitude_deg"][inside] - at("longitude_deg"))
+    dlon = (dlon + np.pi) % (2 * np.pi) - np.pi
+    pos = np.column_stack([dlat * (rn + h_r), dlon * (re + h_r) * np.cos(lat_r), -(sol["height_m"][inside] - h_r)])
+    att = np.column_stack([sol[f"{a}_deg"][inside] - at(f"{a}_deg", angle=True) for a in ("roll", "pitch", "yaw")])
+    att = (att + 180.0) % 360.0 - 180.0
+
+    def stats3(x, names):
+        st = error_stats(x)
+        return {n: {k: float(st[k][i]) for k in ("rms", "max", "final")} for i, n in enumerate(names)}
+
+    out = {"epochs_compared": int(inside.sum()), "span_s": [float(t[0]), float(t[-1])],
+           "attitude_error_deg": stats3(att, ("roll", "pitch", "yaw")),
+           "position_error_m": stats3(pos, ("north", "east", "down"))}
+    if all(f"gyro_bias_{a}_dph" in sol and f"gyro_bias_{a}_dph" in ref for a in "xyz"):
+        b = np.column_stack([sol[f"gyro_bias_{a}_dph"][inside] - at(f"gyro_bias_{a}_dph") for a in "xyz"])
+        out["gyro_bias_error_dph"] = stats3(b, ("x", "y", "z"))
+    return out
+
+
+def cmd_compare(a):
+    """``insthermal compare``: the scenario error statistics of any solution against any reference."""
+    sol = _read_solution(a.solution)
+    ref = _read_solution(a.truth)
+    rep = compare_solutions(sol, ref)
+    if a.json:
+        print(json.dumps(rep, indent=1))
+        return 0
+    print(f"{a.solution} against {a.truth}: {rep['epochs_compared']} epochs, "
+          f"{rep['span_s'][0]:.1f}–{rep['span_s'][1]:.1f} s")
+    print(f"{'':<16}{'rms':>12}{'max':>12}{'final':>12}")
+    for a_ in ("roll", "pitch", "yaw"):
+        st = rep["attitude_error_deg"][a_]
+        print(f"{a_ + ' [arcmin]':<16}" + "".join(f"{60 * st[k]:>12.4f}" for k in ("rms", "max", "final")))
+    for a_ in ("north", "east", "down"):
+        st = rep["position_error_m"][a_]
+        print(f"{a_ + ' [m]':<16}" + "".join(f"{st[k]:>12.4f}" for k in ("rms", "max", "final")))
+    for a_, st in rep.get("gyro_bias_error_dph", {}).items():
+        print(f"{'bias ' + a_ + ' [deg/h]':<16}" + "".join(f"{st[k]:>12.5f}" for k in ("rms", "max", "final")))
+    return 0

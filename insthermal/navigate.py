@@ -1,0 +1,651 @@
+"""The navigator: an IMU record (+ thermal model, + aiding) → a navigation solution.
+
+``navigate`` is what a navigation engineer runs on their own log; the simulator calls the same
+function on the records it makes. It sees no truth. Per epoch (the output grid, 1 s by default,
+plus every aiding time):
+
+1. the RBF prediction f(T) of every IMU sample is removed from the angle increments (the
+   deterministic input), then the filter's residual-bias estimate b̂_g (and b̂_a, ŝ_g);
+2. the strapdown kernel (:mod:`insthermal.strapdown`) runs over the epoch's samples;
+3. the error-state EKF (:mod:`insthermal.ekf`) propagates with the epoch's mean C_nb, f_n;
+4. the aiding measurements of the epoch update it (position, velocity, ZUPT, in this order);
+5. the estimate is fed back into the INS and the error state reset (closed loop).
+
+Without aiding the INS runs free (no filter; vertical channel held unless asked otherwise).
+An aiding time is served at the IMU sample nearest to it; a position fix is moved to that
+sample by the velocity (lever in time, not in space).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from scipy.stats import chi2
+
+from insthermal import earth
+from insthermal.ekf import EKFConfig, ResidualBiasEKF
+from insthermal.model import ExtrapolationWarning
+from insthermal.records import NavRecord, PositionFixes, VelocityFixes, Zupt, temperature_rate
+from insthermal.rotation import euler_to_quat, quat_to_euler
+from insthermal.strapdown import NavState, _mechanize_kernel
+from insthermal.units import DPH_TO_RPS
+
+__all__ = ["NavConfig", "NavSolution", "UpdateLog", "navigate", "NavigationWarning", "AIDING_ORDER"]
+
+AIDING_ORDER = ("position", "velocity", "zupt")
+_DOF = {"position": 3, "velocity": 3, "zupt": 3}
+
+
+class NavigationWarning(UserWarning):
+    """Aiding dropped (outside the record), or the filter disagrees with its measurements."""
+
+
+@dataclass(frozen=True)
+class NavConfig:
+    """How to navigate (SI, radians).
+
+    Attributes
+    ----------
+    ekf : EKFConfig
+        Filter noise and initial uncertainty.
+    init_llh : tuple of 3, optional
+        Initial latitude, longitude (rad), height (m); default: the first position fix.
+    init_v_n : tuple of 3, optional
+        Initial NED velocity, m/s; default zero (a static start).
+    init_rpy : tuple of 3, optional
+        Initial roll, pitch, yaw (rad); default: static coarse alignment over ``align_s``.
+    align_s : float
+        Alignment window, s.
+    vertical : {'auto', 'free', 'hold'}
+        'auto' holds the vertical channel when no filter runs.
+    output_interval_s : float
+        Epoch grid (filter propagation and output), s; aiding times are epochs too.
+    covariance_substeps : int
+        The transition matrix of an epoch is accumulated over this many sub-intervals.
+    gyro_bias_psd : callable, optional
+        ``f(t_s, temp_rate_cps, extrapolated) -> (3,)`` extra residual-bias PSD, rad²/s³
+        (e.g. :func:`insthermal.ekf.rbf_process_noise`).
+    use_filter : bool, optional
+        Default: a filter runs when there is aiding.
+    store_prior : bool
+        Keep the state and covariance just before every update (for consistency tests).
+    block_s : float
+        Rows are compensated in blocks of this length (bounded memory on long logs).
+    nis_window : int
+        Epochs in the moving window of the NIS monitor.
+    """
+
+    ekf: EKFConfig = field(default_factory=EKFConfig)
+    init_llh: tuple | None = None
+    init_v_n: tuple | None = None
+    init_rpy: tuple | None = None
+    align_s: float = 300.0
+    vertical: str = "auto"
+    output_interval_s: float = 1.0
+    covariance_substeps: int = 1
+    gyro_bias_psd: Callable | None = None
+    use_filter: bool | None = None
+    store_prior: bool = False
+    block_s: float = 600.0
+    nis_window: int = 60
+
+    def __post_init__(self):
+        if self.vertical not in ("auto", "free", "hold"):
+            raise ValueError(f"`vertical` must be 'auto', 'free' or 'hold', got {self.vertical!r}")
+        for k in ("align_s", "output_interval_s", "block_s"):
+            v = getattr(self, k)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ValueError(f"`{k}` must be a positive number, got {v!r}")
+        if int(self.covariance_substeps) != self.covariance_substeps or self.covariance_substeps < 1:
+            raise ValueError(f"`covariance_substeps` must be a positive integer, got {self.covariance_substeps!r}")
+        for k, n in (("init_llh", 3), ("init_v_n", 3), ("init_rpy", 3)):
+            v = getattr(self, k)
+            if v is not None:
+                a = np.asarray(v, dtype=float)
+                if a.shape != (n,) or not np.all(np.isfinite(a)):
+                    raise ValueError(f"`{k}` must be {n} finite numbers, got {v!r}")
+        if self.init_llh is not None and abs(self.init_llh[0]) >= math.pi / 2:
+            raise ValueError(f"`init_llh` latitude must be within ±90° (radians inside), got {self.init_llh[0]!r}")
+
+
+@dataclass(frozen=True)
+class UpdateLog:
+    """The updates of one aiding kind.
+
+    Attributes
+    ----------
+    kind : str
+    t_s : ndarray, shape (U,)
+        Measurement times, s.
+    epoch : ndarray of int, shape (U,)
+        Solution row of each update.
+    innovation : ndarray, shape (U, 3)
+    nis : ndarray, shape (U,)
+        NaN where skipped.
+    skipped : ndarray of bool, shape (U,)
+    dropped : int
+        Measurements outside the record's span (not used).
+    """
+
+    kind: str
+    t_s: np.ndarray
+    epoch: np.ndarray
+    innovation: np.ndarray
+    nis: np.ndarray
+    skipped: np.ndarray
+    dropped: int = 0
+
+    @property
+    def dof(self):
+        return _DOF[self.kind]
+
+    def stats(self):
+        """Used/skipped counts, mean NIS and the fraction inside its two-sided 95 % χ² band."""
+        ok = ~self.skipped & np.isfinite(self.nis)
+        lo, hi = chi2.ppf([0.025, 0.975], self.dof)
+        nis = self.nis[ok]
+        return {"used": int(ok.sum()), "skipped": int((~ok).sum()), "dropped_outside_record": int(self.dropped),
+                "mean_nis": float(nis.mean()) if nis.size else float("nan"), "nis_dof": self.dof,
+                "nis_in_95": float(np.mean((nis > lo) & (nis < hi))) if nis.size else float("nan")}
+
+
+_STATE_NAMES = ("north_m", "east_m", "down_m", "v_north_mps", "v_east_mps", "v_down_mps", "psi_n", "psi_e", "psi_d",
+                "gyro_bias_x", "gyro_bias_y", "gyro_bias_z", "accel_bias_x", "accel_bias_y", "accel_bias_z",
+                "gyro_sf_x", "gyro_sf_y", "gyro_sf_z")
+
+
+@dataclass(frozen=True)
+class NavSolution:
+    """A navigation solution at the epochs (SI, radians).
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+        Epoch times (the IMU sample each epoch ends on), s.
+    llh : ndarray, shape (K, 3)
+        Latitude, longitude (rad), height (m).
+    v_n : ndarray, shape (K, 3)
+        NED velocity, m/s.
+    q_nb : ndarray, shape (K, 4)
+        Attitude, scalar first.
+    gyro_bias : ndarray, shape (K, 3)
+        Total gyro bias removed during each epoch: f(T) + b̂_g, rad/s.
+    gyro_bias_thermal : ndarray, shape (K, 3)
+        The RBF part f(T) (epoch mean), rad/s; zeros without a model.
+    accel_bias : ndarray, shape (K, 3)
+        Accelerometer bias estimate, m/s².
+    gyro_sf : ndarray, shape (K, 3)
+        Gyro scale-factor estimate (zeros without those states).
+    sigma : ndarray, shape (K, n)
+        Filter 1σ of every error state after the epoch (NaN without a filter); the names are
+        :attr:`state_names`.
+    P_att : ndarray, shape (K, 3, 3)
+        Covariance of ψ (NaN without a filter), rad².
+    nis : ndarray, shape (K,)
+        Sum of the NIS of the epoch's updates (NaN where none), with ``nis_dof`` degrees of freedom.
+    nis_dof : ndarray of int, shape (K,)
+    updates : dict of str → UpdateLog
+    prior_state : ndarray, shape (K, 10) or None
+        [lat, lon, h, v_n, q_nb] just before the epoch's updates (``store_prior``).
+    prior_P : ndarray, shape (K, n, n) or None
+    prior_gyro_bias : ndarray, shape (K, 3) or None
+    info : dict
+        Name, filter, vertical channel, alignment, extrapolated samples, warnings.
+    """
+
+    t_s: np.ndarray
+    llh: np.ndarray
+    v_n: np.ndarray
+    q_nb: np.ndarray
+    gyro_bias: np.ndarray
+    gyro_bias_thermal: np.ndarray
+    accel_bias: np.ndarray
+    gyro_sf: np.ndarray
+    sigma: np.ndarray
+    P_att: np.ndarray
+    nis: np.ndarray
+    nis_dof: np.ndarray
+    updates: dict
+    prior_state: np.ndarray | None = None
+    prior_P: np.ndarray | None = None
+    prior_gyro_bias: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        k = self.t_s.shape[0]
+        for name, tail in (("llh", (3,)), ("v_n", (3,)), ("q_nb", (4,)), ("gyro_bias", (3,)), ("accel_bias", (3,)),
+                           ("P_att", (3, 3))):
+            if getattr(self, name).shape != (k, *tail):
+                raise ValueError(f"`{name}` must have shape {(k, *tail)}, got {getattr(self, name).shape}")
+
+    def __len__(self):
+        return self.t_s.size
+
+    @property
+    def state_names(self):
+        return _STATE_NAMES[: self.sigma.shape[1]]
+
+    @property
+    def rpy(self):
+        """Roll, pitch, yaw, (K, 3) rad."""
+        return quat_to_euler(self.q_nb)
+
+    @property
+    def gyro_bias_residual(self):
+        """The filter's part b̂_g, (K, 3) rad/s."""
+        return self.gyro_bias - self.gyro_bias_thermal
+
+    def sigma_rpy(self):
+        """1σ of roll, pitch, yaw (K, 3) rad, from the ψ covariance: δ(r, p, y) = A⁻¹ ψ.
+
+        A = [R_z R_y e₁, R_z e₂, e₃] maps Euler-angle increments to a rotation in n.
+        """
+        r, p, y = self.rpy.T
+        A = np.zeros((len(self), 3, 3))
+        A[:, 0, 0], A[:, 1, 0], A[:, 2, 0] = np.cos(y) * np.cos(p), np.sin(y) * np.cos(p), -np.sin(p)
+        A[:, 0, 1], A[:, 1, 1] = -np.sin(y), np.cos(y)
+        A[:, 2, 2] = 1.0
+        with np.errstate(invalid="ignore"):
+            Ai = np.linalg.inv(A)
+            S = Ai @ self.P_att @ np.swapaxes(Ai, 1, 2)
+        return np.sqrt(np.clip(np.diagonal(S, axis1=1, axis2=2), 0, None))
+
+    def nis_monitor(self, window=60, alpha=0.01):
+        """Windows of epochs where the filter disagrees with its measurements.
+
+        The epochs that carried updates are cut into consecutive windows of ``window``; in each
+        the NIS sum is tested against χ²(Σ dof), two-sided, at level ``alpha / n_windows``
+        (Bonferroni: a consistent filter raises a false alarm in at most ``alpha`` of its runs,
+        however long).
+
+        Returns
+        -------
+        flags : ndarray of bool, shape (K,)
+            True at every epoch of a window outside its band.
+        ratio : ndarray, shape (K,)
+            The window's NIS sum / dof (≈ 1 when consistent), at each of its epochs.
+        """
+        ok = np.flatnonzero(np.isfinite(self.nis))
+        flags = np.zeros(len(self), dtype=bool)
+        ratio = np.full(len(self), np.nan)
+        nw = ok.size // int(window)
+        if nw == 0:
+            return flags, ratio
+        a = alpha / nw
+        for w in range(nw):
+            e = ok[w * window:(w + 1) * window]
+            S, D = float(self.nis[e].sum()), int(self.nis_dof[e].sum())
+            lo, hi = chi2.ppf([a / 2, 1 - a / 2], D)
+            ratio[e[0]:e[-1] + 1] = S / D
+            if S < lo or S > hi:
+                flags[e[0]:e[-1] + 1] = True
+        return flags, ratio
+
+    def summary(self):
+        """JSON-ready summary: span, final state, per aiding kind the update statistics."""
+        rpy = np.degrees(self.rpy[-1])
+        out = {
+            "record": self.info.get("name"),
+            "span_s": [float(self.info.get("t0_s", self.t_s[0])), float(self.t_s[-1])],
+            "epochs": int(len(self)),
+            "filter": bool(self.info.get("filter")),
+            "vertical": self.info.get("vertical"),
+            "final": {
+                "latitude_deg": float(np.degrees(self.llh[-1, 0])), "longitude_deg": float(np.degrees(self.llh[-1, 1])),
+                "height_m": float(self.llh[-1, 2]),
+                "v_n_mps": [float(x) for x in self.v_n[-1]],
+                "roll_deg": float(rpy[0]), "pitch_deg": float(rpy[1]), "yaw_deg": float(rpy[2]),
+                "gyro_bias_dph": {a: float(x) for a, x in zip("xyz", self.gyro_bias[-1] / DPH_TO_RPS, strict=True)},
+            },
+            "aiding": {k: u.stats() for k, u in self.updates.items()},
+        }
+        if self.info.get("filter"):
+            flags, ratio = self.nis_monitor(self.info.get("nis_window", 60))
+            out["nis_monitor"] = {"window_epochs": self.info.get("nis_window", 60),
+                                  "epochs_flagged": int(flags.sum()),
+                                  "first_flagged_s": float(self.t_s[flags][0]) if flags.any() else None,
+                                  "max_windowed_nis_per_dof": float(np.nanmax(ratio)) if np.isfinite(ratio).any()
+                                  else None}
+        for k in ("alignment", "extrapolated_samples", "thermal_model"):
+            if k in self.info:
+                out[k] = self.info[k]
+        return out
+
+    def to_columns(self):
+        """The ``solution.csv`` columns (edge units) as a dict of (K,) arrays."""
+        rpy = np.degrees(self.rpy)
+        cols = {"time_s": self.t_s, "latitude_deg": np.degrees(self.llh[:, 0]),
+                "longitude_deg": np.degrees(self.llh[:, 1]), "height_m": self.llh[:, 2],
+                "v_north_mps": self.v_n[:, 0], "v_east_mps": self.v_n[:, 1], "v_down_mps": self.v_n[:, 2],
+                "roll_deg": rpy[:, 0], "pitch_deg": rpy[:, 1], "yaw_deg": rpy[:, 2]}
+        for i, a in enumerate("xyz"):
+            cols[f"gyro_bias_{a}_dph"] = self.gyro_bias[:, i] / DPH_TO_RPS
+        for i, a in enumerate("xyz"):
+            cols[f"gyro_bias_thermal_{a}_dph"] = self.gyro_bias_thermal[:, i] / DPH_TO_RPS
+        s = self.sigma
+        for i, a in enumerate(("north_m", "east_m", "down_m")):
+            cols[f"sigma_{a}"] = s[:, i]
+        for i, a in enumerate(("v_north_mps", "v_east_mps", "v_down_mps")):
+            cols[f"sigma_{a}"] = s[:, 3 + i]
+        srpy = np.degrees(self.sigma_rpy())
+        for i, a in enumerate(("roll", "pitch", "yaw")):
+            cols[f"sigma_{a}_deg"] = srpy[:, i]
+        for i, a in enumerate("xyz"):
+            cols[f"sigma_gyro_bias_{a}_dph"] = s[:, 9 + i] / DPH_TO_RPS
+        cols["nis"] = self.nis
+        return cols
+
+
+def _aiding_list(aiding):
+    if aiding is None:
+        return []
+    if isinstance(aiding, PositionFixes | VelocityFixes | Zupt):
+        aiding = [aiding]
+    out = list(aiding)
+    kinds = [a.kind for a in out if isinstance(a, PositionFixes | VelocityFixes | Zupt)]
+    if len(kinds) != len(out):
+        bad = next(a for a in out if not isinstance(a, PositionFixes | VelocityFixes | Zupt))
+        raise ValueError(f"`aiding` items must be PositionFixes, VelocityFixes or Zupt, got {type(bad).__name__}")
+    if len(set(kinds)) != len(kinds):
+        raise ValueError(f"`aiding`: one source per kind, got {kinds}")
+    return sorted(out, key=lambda a: AIDING_ORDER.index(a.kind))
+
+
+def _event_epochs(a, t_s, t0, dt, name):
+    """Sample index (epoch end, 1 … N) of every aiding time; -1 where outside the record."""
+    t = a.t_s
+    j = np.searchsorted(t_s, t)
+    jl = np.clip(j - 1, 0, t_s.size - 1)
+    jr = np.clip(j, 0, t_s.size - 1)
+    near = np.where(np.abs(t_s[jl] - t) <= np.abs(t_s[jr] - t), jl, jr)
+    inside = np.abs(t_s[near] - t) <= 0.5 * dt * (1 + 1e-9)
+    ends = np.where(inside, near + 1, -1)
+    if not inside.any():
+        raise ValueError(f"{a.name}: no {a.kind} aiding inside the record's span ({t0:.3f}–{t_s[-1]:.3f} s); "
+                         f"the aiding spans {t[0]:.3f}–{t[-1]:.3f} s")
+    return ends
+
+
+def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | None = None):
+    """Run the filter-integrated INS over a record.
+
+    Parameters
+    ----------
+    record : NavRecord
+        IMU increments (and temperature, needed with a model).
+    aiding : PositionFixes, VelocityFixes, Zupt or a sequence of them, optional
+        At most one of each kind.
+    model : ThermalBiasModel or SelectedModel, optional
+        RBF thermal model: its prediction is removed from the gyro as a deterministic input.
+    config : NavConfig, optional
+
+    Returns
+    -------
+    NavSolution
+
+    Raises
+    ------
+    ValueError
+        Bad record or aiding (outside the record's span, unsorted times), a model without a
+        temperature column, a non-static alignment window, no initial position.
+    """
+    from insthermal.alignment import coarse_alignment
+
+    cfg = config or NavConfig()
+    if not isinstance(record, NavRecord):
+        raise ValueError(f"`record` must be a NavRecord, got {type(record).__name__}")
+    aids = _aiding_list(aiding)
+    name = record.name
+    n, dt, t_s, t0 = len(record), record.dt, record.t_s, record.t0_s
+    if model is not None and record.temp_c is None:
+        raise ValueError(f"{name}: a thermal model needs a temperature_c column, and the record has none")
+    use_filter = bool(aids) if cfg.use_filter is None else bool(cfg.use_filter)
+    if use_filter and not aids:
+        raise ValueError("`use_filter` needs aiding")
+    hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
+    info = {"name": name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": t0,
+            "nis_window": cfg.nis_window}
+
+    # ---- thermal input: rate (if the model or the noise model need it) and the prediction per block
+    rate = None
+    needs_rate = model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
+    if needs_rate and record.temp_c is not None:
+        rate = temperature_rate(t_s, record.temp_c)
+    if model is not None:
+        info["thermal_model"] = {"inputs": getattr(model, "inputs", "temperature")}
+
+    # ---- epochs: the output grid and every aiding time
+    m = max(1, int(round(cfg.output_interval_s / dt)))
+    grid = np.arange(m, n + 1, m)
+    if grid.size == 0 or grid[-1] != n:
+        grid = np.r_[grid, n]
+    ev = {}
+    for a in aids:
+        e = _event_epochs(a, t_s, t0, dt, name)
+        out = int((e < 1).sum())
+        if out:
+            warnings.warn(f"{a.name}: {out} of {e.size} {a.kind} measurement(s) outside the record's span "
+                          f"({t0:.3f}–{t_s[-1]:.3f} s) not used", NavigationWarning, stacklevel=2)
+        ev[a.kind] = (a, e)
+    ends = np.unique(np.concatenate([grid] + [e[e >= 1] for _, e in ev.values()])) if use_filter else grid
+    K = ends.size
+    starts = np.r_[0, ends[:-1]]
+    # per kind: for each epoch, the measurement indices served there
+    served = {}
+    for kind, (a, e) in ev.items():
+        ok = np.flatnonzero(e >= 1)
+        ep = np.searchsorted(ends, e[ok])
+        served[kind] = (a, ok, ep, int(e.size - ok.size))
+
+    # ---- initial state
+    if cfg.init_llh is not None:
+        llh0 = np.asarray(cfg.init_llh, dtype=float)
+    elif "position" in ev:
+        a = ev["position"][0]
+        llh0 = a.llh[0].copy()
+        if a.t_s[0] - t0 > 1.0:
+            warnings.warn(f"{a.name}: the first position fix ({a.t_s[0]:.3f} s) is "
+                          f"{a.t_s[0] - t0:.1f} s after the start; it is used as the initial position",
+                          NavigationWarning, stacklevel=2)
+    else:
+        raise ValueError(f"{name}: no initial position: give init_llh (--init-llh LAT,LON,H) or position fixes")
+    v0 = np.zeros(3) if cfg.init_v_n is None else np.asarray(cfg.init_v_n, dtype=float)
+    if cfg.init_v_n is None and "velocity" in ev and ev["velocity"][0].t_s[0] - t0 <= 1.0:
+        v0 = ev["velocity"][0].v_n[0].copy()
+    ekf_cfg = cfg.ekf
+    if cfg.init_rpy is not None:
+        rpy0 = np.asarray(cfg.init_rpy, dtype=float)
+    else:
+        f_align = None
+        if model is not None:
+            na = int(np.searchsorted(t_s - t0, cfg.align_s, side="right"))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ExtrapolationWarning)
+                f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na])
+            f_align = np.vstack([f_align, np.zeros((n - na, 3))])
+        al = coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align)
+        rpy0 = al.rpy
+        info["alignment"] = {"rpy_deg": [float(x) for x in np.degrees(al.rpy)], "span_s": list(al.span_s),
+                             "heading_noise_deg": float(np.degrees(al.heading_noise_rad)),
+                             "tilt_noise_deg": float(np.degrees(al.tilt_noise_rad))}
+    state = NavState(float(llh0[0]), float(llh0[1]), float(llh0[2]), v0, euler_to_quat(rpy0), None, None)
+    s = state.to_array()
+
+    # ---- outputs
+    ekf = ResidualBiasEKF(ekf_cfg) if use_filter else None
+    if use_filter:
+        info["ekf_config"] = ekf_cfg
+    dim = ekf.DIM if ekf is not None else 15
+    post = np.empty((K, 10))
+    sig = np.full((K, dim), np.nan)
+    P_att = np.full((K, 3, 3), np.nan)
+    b_est = np.zeros((K, 3))
+    f_mean = np.zeros((K, 3))
+    a_est = np.zeros((K, 3))
+    sf_est = np.zeros((K, 3))
+    nis = np.full(K, np.nan)
+    nis_dof = np.zeros(K, dtype=int)
+    prior_state = np.full((K, 10), np.nan) if cfg.store_prior else None
+    prior_P = np.full((K, dim, dim), np.nan) if cfg.store_prior else None
+    prior_b = np.full((K, 3), np.nan) if cfg.store_prior else None
+    logs = {k: {"inn": np.full((a.t_s.size, 3), np.nan), "nis": np.full(a.t_s.size, np.nan),
+                "skipped": np.zeros(a.t_s.size, dtype=bool), "epoch": np.full(a.t_s.size, -1)}
+            for k, (a, _, _, _) in served.items()}
+    # per epoch, the measurement index of each kind (-1: none)
+    at_epoch = {}
+    for kind, (a, ok, ep, _) in served.items():
+        idx = np.full(K, -1)
+        idx[ep] = ok  # several measurements of one kind at one epoch: the last one is used
+        at_epoch[kind] = idx
+        multi = ep.size - np.unique(ep).size
+        if multi:
+            warnings.warn(f"{a.name}: {multi} {kind} measurement(s) share an IMU sample with a later one and are not "
+                          "used (aiding faster than the IMU?)", NavigationWarning, stacklevel=2)
+
+    Ssub = int(cfg.covariance_substeps)
+    sums = np.zeros((Ssub, 12))
+    out1 = np.empty((1, 10))
+    intervals = record._intervals()
+    uniform = bool(np.all(intervals == dt))
+    n_extrap = 0
+    block = max(int(cfg.block_s / dt), m)
+    e0 = 0
+    while e0 < K:
+        # a block of whole epochs
+        r0 = starts[e0]
+        e1 = int(np.searchsorted(ends, r0 + block, side="right"))
+        e1 = max(e1, e0 + 1)
+        r1 = ends[e1 - 1]
+        dth = record.dtheta[r0:r1].copy()
+        dvb = record.dv[r0:r1]
+        dk = intervals[r0:r1, None]
+        f_rows = None
+        if model is not None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ExtrapolationWarning)
+                f_rows, fl = model.predict(record.temp_c[r0:r1], t_s[r0:r1], None if rate is None else rate[r0:r1],
+                                           return_extrapolated=True)
+            n_extrap += int(fl.sum())
+            dth -= f_rows * dk
+        if ekf is None:
+            # free inertial: one kernel call over the block, stored on the grid
+            ne = e1 - e0
+            outb = np.empty((ne, 10))
+            sums1 = np.zeros(12)
+            # the grid is regular except for the last (shorter) epoch
+            full = (r1 - r0) // m
+            if full:
+                _mechanize_kernel(s, dth[:full * m], dvb[:full * m], dt, hold, m, outb, sums1)
+            if full < ne:
+                _mechanize_kernel(s, dth[full * m:], dvb[full * m:], dt, hold, r1 - r0 - full * m, outb[full:], sums1)
+            post[e0:e1] = outb
+            if f_rows is not None:
+                cnt = ends[e0:e1] - starts[e0:e1]
+                idx = np.repeat(np.arange(ne), cnt)
+                for i in range(3):
+                    f_mean[e0:e1, i] = np.bincount(idx, weights=f_rows[:, i], minlength=ne) / cnt
+            b_est[e0:e1] = f_mean[e0:e1]
+            e0 = e1
+            continue
+        for k in range(e0, e1):
+            j0, j1 = starts[k] - r0, ends[k] - r0
+            cnt = j1 - j0
+            d = dth[j0:j1] - ekf.gyro_bias_ * (dt if uniform else dk[j0:j1])
+            if ekf.DIM == 18:
+                d = d - ekf.gyro_sf_ * d  # (ω̃ − b̂)/(1 + ŝ) to first order
+            v = dvb[j0:j1] - ekf.accel_bias_ * (dt if uniform else dk[j0:j1])
+            fk = f_rows[j0:j1].mean(axis=0) if f_rows is not None else np.zeros(3)
+            f_mean[k] = fk
+            b_est[k] = fk + ekf.gyro_bias_
+            if Ssub == 1 or cnt < Ssub:
+                sums[:] = 0.0
+                _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums[0])
+                S_used, sub = 1, cnt
+            else:
+                sums[:] = 0.0
+                sub = cnt // Ssub
+                for i in range(Ssub):
+                    a_, b_ = i * sub, (i + 1) * sub if i < Ssub - 1 else cnt
+                    _mechanize_kernel(s, d[a_:b_], v[a_:b_], dt, hold, b_ - a_, out1, sums[i])
+                S_used = Ssub
+            cnts = np.full(S_used, sub, dtype=float)
+            if S_used > 1:
+                cnts[-1] = cnt - sub * (S_used - 1)
+            sm = sums[:S_used]
+            extra = None
+            if cfg.gyro_bias_psd is not None:
+                jj = starts[k]
+                extra = cfg.gyro_bias_psd(float(t_s[ends[k] - 1]), 0.0 if rate is None else float(rate[jj]),
+                                          bool(fl[j0:j1].any()) if f_rows is not None else False)
+            w_b = None
+            if ekf.DIM == 18:
+                w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
+                    / (cnts[:, None] * dt)
+            ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
+                          s[0], s[2], s[3:6], extra, omega_ib_b=w_b)
+            had = False
+            for kind in AIDING_ORDER:
+                if kind not in at_epoch:
+                    continue
+                i = at_epoch[kind][k]
+                if i < 0:
+                    continue
+                if not had and cfg.store_prior:
+                    prior_state[k] = s[:10]
+                    prior_P[k] = ekf.P
+                    prior_b[k] = b_est[k]
+                had = True
+                a = served[kind][0]
+                if kind == "position":
+                    lat, h = s[0], s[2]
+                    rn, re = earth.radii(lat)
+                    lead = a.t_s[i] - t_s[ends[k] - 1]
+                    est = np.array([lat + s[3] * lead / (rn + h), s[1] + s[4] * lead / ((re + h) * math.cos(lat)),
+                                    h - s[5] * lead])
+                    u = ekf.update_position(est, a.llh[i], a.sigma_m[i])
+                elif kind == "velocity":
+                    u = ekf.update_velocity(s[3:6], a.v_n[i], a.sigma_mps[i])
+                else:
+                    u = ekf.update_zupt(s[3:6] - a.v_n[i], a.sigma_mps[i])
+                lg = logs[kind]
+                lg["inn"][i], lg["nis"][i], lg["skipped"][i], lg["epoch"][i] = u.innovation, u.nis, u.skipped, k
+                if not u.skipped:
+                    nis[k] = (0.0 if np.isnan(nis[k]) else nis[k]) + u.nis
+                    nis_dof[k] += _DOF[kind]
+            if had:
+                ekf.correct(s)
+            post[k] = s[:10]
+            P = ekf.P
+            sig[k] = np.sqrt(np.diag(P))
+            P_att[k] = P[6:9, 6:9]
+            a_est[k] = ekf.accel_bias_
+            sf_est[k] = ekf.gyro_sf_
+        e0 = e1
+    if n_extrap:
+        info["extrapolated_samples"] = n_extrap
+        warnings.warn(f"{name}: {n_extrap} of {n} IMU samples outside the thermal model's calibrated range",
+                      ExtrapolationWarning, stacklevel=2)
+    updates = {}
+    for kind, (a, _, _, _) in served.items():
+        lg = logs[kind]
+        used = lg["epoch"] >= 0
+        updates[kind] = UpdateLog(kind, a.t_s[used], lg["epoch"][used], lg["inn"][used], lg["nis"][used],
+                                  lg["skipped"][used], int((~used).sum()))
+    q = post[:, 6:10]
+    sol = NavSolution(t_s=t_s[ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(), q_nb=q.copy(),
+                      gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,
+                      P_att=P_att, nis=nis, nis_dof=nis_dof, updates=updates, prior_state=prior_state,
+                      prior_P=prior_P, prior_gyro_bias=prior_b, info=info)
+    if use_filter:
+        flags, ratio = sol.nis_monitor(cfg.nis_window)
+        if flags.any():
+            warnings.warn(f"{name}: the filter disagrees with its measurements: the NIS over {cfg.nis_window} "
+                          f"epochs leaves its χ² band (1 % false alarms a run) at {int(flags.sum())} epoch(s), "
+                          f"first at "
+                          f"t = {sol.t_s[flags][0]:.1f} s (windowed NIS/dof up to {np.nanmax(ratio):.2f}); "
+                          "its σ are not to be trusted there", NavigationWarning, stacklevel=2)
+    return sol
