@@ -181,10 +181,14 @@ for v in s["variants"]:
     a = s[v]["attitude_error_deg"]
     print(f"{v:<10}", "  ".join(f"{k} rms {60 * a[k]['rms']:.3f}′" for k in ("roll", "pitch", "yaw")))
 print("RBF drift reduction:", {k: round(x, 1) for k, x in s["rbf"]["drift_reduction"].items()})'''),
-    ("code", '''plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()})
-v0 = res.variants["rbf+ekf"]
+    ("code", '''# plots return matplotlib Figures (no pyplot state): a cell shows the Figure it ends with
+plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()})'''),
+    ("code", '''v0 = res.variants["rbf+ekf"]
 plots.bias_tracking(v0.t_s, v0.gyro_bias_true_dph, {k: v.gyro_bias_est_dph for k, v in res.variants.items()
-                                                     if k != "none"});'''),
+                                                     if k != "none"})'''),
+    ("md", """The same run as the navigator sees it: the `rbf+ekf` solution with its ±3σ bands and the NIS of
+every ZUPT against its 95 % χ² band (`insthermal navigate` writes this figure for any record)."""),
+    ("code", '''plots.navigation_solution(res.variants["rbf+ekf"].solution)'''),
     ("md", """**Why `ekf` alone loses on yaw.** With the vehicle parked, the east gyro drift looks exactly like a
 heading error (the filter's heading settles where ε_E is balanced by the earth-rate projection) and the
 vertical bias is only slowly observable; the filter cannot remove the thermal drift of either. The RBF
@@ -202,7 +206,7 @@ sc = rc.summary()
 print("temperature only:", {k: round(x, 1) for k, x in sc["rbf"]["drift_reduction"].items()})
 print("temperature + rate:", {k: round(x, 1) for k, x in sc["rbf"]["rate_input"]["drift_reduction"].items()})
 th = rc.thermal
-plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "coil": th["coil_c"], "sensor": th["sensor_c"]});'''),
+plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "coil": th["coil_c"], "sensor": th["sensor_c"]})'''),
     ("code", '''yaw = {v: s[v]["attitude_error_deg"]["yaw"]["rms"] for v in s["variants"]}
 assert min(s["rbf"]["drift_reduction"].values()) >= 10.0
 assert yaw["rbf"] < yaw["none"] and 2 * yaw["rbf+ekf"] <= yaw["ekf"]

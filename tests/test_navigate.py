@@ -1,0 +1,267 @@
+"""The navigator on records: known answers, alignment closed forms, rates vs increments, CLI round trip."""
+
+import json
+import math
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+from insthermal import earth
+from insthermal.alignment import coarse_alignment
+from insthermal.cli import main
+from insthermal.navigate import NavConfig, NavigationWarning, navigate
+from insthermal.records import NavRecord, PositionFixes, Zupt, read_nav_csv, write_columns_csv
+from insthermal.rotation import small_angle_error
+from insthermal.units import ARCMIN, DPH_TO_RPS
+from sim import trajectory as tj
+from sim.closedloop import judge, make_aiding, make_imu_record
+from sim.imu import ImuErrorModel, get_preset
+from sim.scenario import SCENARIO_DIR
+from sim.thermal import ThermalProfile, sensor_reading, simulate_thermal
+
+
+def _record(traj, imu, m=None):
+    sol = simulate_thermal(ThermalProfile("constant", 20.0), traj.n_steps * traj.dt + 2)
+    m = m or int(round(1.0 / traj.dt))
+    return make_imu_record(traj, imu, sol, sensor_reading(sol), m)
+
+
+def _init(traj):
+    from sim.closedloop import initial_rpy
+
+    return dict(init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])), init_v_n=tuple(traj.v_n[0]),
+                init_rpy=tuple(initial_rpy(traj)))
+
+
+@pytest.mark.parametrize("rate_hz", [1, 10, 100, 1000])
+def test_ideal_record_navigates_to_the_truth_at_every_rate(rate_hz):
+    """Error-free increments of a manoeuvre, free inertial: the solution is the truth (any IMU rate)."""
+    dur = 120.0 if rate_hz < 1000 else 30.0
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, dur, rate_hz, 40.0, heading_deg=30) if rate_hz >= 10 else \
+        tj.static(dur, rate_hz, 40.0, rpy_deg=(3.0, -2.0, 75.0))
+    imu = ImuErrorModel(get_preset("navigation"), seed=0, noise=False, thermal=False)  # no sensor error at all
+    rec, truth = _record(traj, imu)
+    assert np.all(truth.gyro_bias == 0)
+    sol = navigate(rec, None, None, NavConfig(vertical="free", **_init(traj)))
+    res = judge(sol, traj, truth)
+    # the mechanization inverts the ideal increments to rounding, whatever the rate
+    assert np.abs(res.att_err).max() < 1e-10  # rad: rounding over 10⁴–10⁵ steps
+    assert np.abs(res.pos_err).max() < 1e-6
+    assert np.abs(res.vel_err).max() < 1e-9
+
+
+def test_rates_and_increments_give_the_same_solution(tmp_path):
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 300.0, 50, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("tactical"), seed=4))
+    aids = make_aiding(traj, truth, "position", 0.5, 7)
+    cols = {"time_s": rec.t_s}
+    w, f = rec.omega_ib_b, rec.f_ib_b
+    for i, a in enumerate("xyz"):
+        cols[f"gyro_{a}"] = w[:, i] / (math.pi / 180)  # deg/s
+    for i, a in enumerate("xyz"):
+        cols[f"accel_{a}"] = f[:, i] / 9.80665  # g
+    write_columns_csv(tmp_path / "rates.csv", cols)
+    inc = {"time_s": rec.t_s}
+    for i, a in enumerate("xyz"):
+        inc[f"gyro_{a}"] = rec.dtheta[:, i]
+    for i, a in enumerate("xyz"):
+        inc[f"accel_{a}"] = rec.dv[:, i]
+    write_columns_csv(tmp_path / "inc.csv", inc)
+    r1 = read_nav_csv(tmp_path / "rates.csv", gyro_unit="deg/s", accel_unit="g")
+    r2 = read_nav_csv(tmp_path / "inc.csv", increments=True)
+    cfg = NavConfig(**_init(traj))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NavigationWarning)
+        s0, s1, s2 = (navigate(r, aids, None, cfg) for r in (rec, r1, r2))
+    for s in (s1, s2):
+        np.testing.assert_allclose(s.llh[:, :2], s0.llh[:, :2], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(s.q_nb, s0.q_nb, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(s.gyro_bias, s0.gyro_bias, rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("rpy_deg,lat_deg,seed", [((0.0, 0.0, 0.0), 40.0, 1), ((25.0, -15.0, 120.0), 40.0, 2),
+                                                   ((-170.0, 10.0, -60.0), -33.0, 3), ((5.0, 60.0, 200.0), 60.0, 4)])
+def test_coarse_alignment_closed_form(rpy_deg, lat_deg, seed):
+    """Levelling within 2·b/g (+ noise), heading within 1.5·ε_E/(Ω cos L) + 3σ of the gyro noise.
+
+    b: horizontal accelerometer bias (n frame); ε_E: east gyro bias; σ = ARW/√T / (Ω cos L).
+    """
+    spec = get_preset("navigation")
+    align_s, rate = 300.0, 20
+    traj = tj.static(align_s + 10, rate, lat_deg, rpy_deg=rpy_deg)
+    imu = ImuErrorModel(spec, seed=seed, noise=True, thermal=False)
+    rec, truth_s = _record(traj, imu)
+    # the truth of the biases over the window, resolved in n
+    imu2 = ImuErrorModel(spec, seed=seed, noise=True, thermal=False)
+    dth, dv = traj.increments()
+    n = int(align_s * rate)
+    _, _, tr = imu2.corrupt(dth[:n], dv[:n], traj.dt, None)
+    C = traj.initial_state().C_nb
+    eps_n = C @ tr.gyro_bias.mean(axis=0)
+    b_n = C @ tr.accel_bias.mean(axis=0)
+    al = coarse_alignment(rec, math.radians(lat_deg), 0.0, align_s)
+    from insthermal.rotation import euler_to_quat
+
+    psi = small_angle_error(euler_to_quat(al.rpy), traj.q_nb[0])
+    g = earth.gravity(math.radians(lat_deg), 0.0)
+    om = earth.OMEGA_IE * math.cos(math.radians(lat_deg))
+    vrw_noise = spec.accel_vrw_mpsph / 60 / math.sqrt(align_s) / g
+    arw_noise = spec.gyro_arw_dpsh * math.radians(1) / 60 / math.sqrt(align_s) / om
+    tilt = math.hypot(psi[0], psi[1])
+    assert tilt < 2 * math.hypot(b_n[0], b_n[1]) / g + 3 * vrw_noise, (tilt, b_n)
+    assert abs(psi[2]) < 1.5 * abs(eps_n[1]) / om + 3 * arw_noise, (psi[2] / ARCMIN, eps_n / DPH_TO_RPS)
+    # and the error is the closed form itself, not just bounded: ψ_D ≈ −ε_E/(Ω cos L) within the noise
+    assert abs(psi[2] + eps_n[1] / om) < 0.5 * abs(eps_n[1]) / om + 3 * arw_noise
+
+
+def test_alignment_refuses_a_moving_unit():
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 400.0, 10, 40.0)
+    rec, _ = _record(traj, ImuErrorModel(get_preset("navigation"), seed=1, noise=False, thermal=False))
+    with pytest.raises(ValueError, match="not static in the alignment window"):
+        coarse_alignment(rec, math.radians(40.0), 0.0, 300.0)
+
+
+def test_zupt_at_the_imu_rate_and_outside_aiding():
+    traj = tj.static(60.0, 10, 40.0)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=1), m=1)
+    z = make_aiding(traj, truth, "zupt", 0.01, 3)
+    sol = navigate(rec, z, None, NavConfig(**_init(traj), output_interval_s=0.1))
+    assert len(sol) == 600 and sol.updates["zupt"].stats()["used"] == 600
+    late = Zupt(np.arange(100.0, 110.0), 0.01)
+    with pytest.raises(ValueError, match="no zupt aiding inside the record's span"):
+        navigate(rec, late, None, NavConfig(**_init(traj)))
+    half = Zupt(np.arange(50.0, 70.0), 0.01)
+    with pytest.warns(NavigationWarning, match="9 of 20 zupt measurement"):
+        s = navigate(rec, half, None, NavConfig(**_init(traj)))
+    assert s.updates["zupt"].stats()["dropped_outside_record"] == 9  # 50…60 s are inside
+
+
+def test_nis_monitor_warns_for_a_filter_told_a_wrong_noise_level():
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 600.0, 10, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("tactical"), seed=2, noise=True, thermal=False))
+    fixes = make_aiding(traj, truth, "position", 2.0, 5)[0]
+    lie = PositionFixes(fixes.t_s, fixes.llh, 0.2)  # the fixes are 2 m, the filter is told 0.2 m
+    from insthermal.ekf import EKFConfig
+
+    cfg = EKFConfig(gyro_arw=2e-5, accel_vrw=3e-4, gyro_bias_sigma=(3e-6,) * 3, accel_bias_sigma=(1e-2,) * 3,
+                    att_sigma_rad=(1e-3, 1e-3, 1e-2))
+    with pytest.warns(NavigationWarning, match="disagrees with its measurements"):
+        sol = navigate(rec, lie, None, NavConfig(ekf=cfg, **_init(traj)))
+    assert sol.summary()["nis_monitor"]["epochs_flagged"] > 0
+
+
+def _small_scenario(tmp_path):
+    text = (SCENARIO_DIR / "land_vehicle_position.toml").read_text()
+    text = text.replace("duration_s = 3600.0", "duration_s = 900.0").replace("duration_s = 7200.0",
+                                                                             "duration_s = 1800.0")
+    text = text.replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0")
+    p = tmp_path / "lv.toml"
+    p.write_text(text)
+    return p
+
+
+def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
+    """simulate --records → navigate → compare reproduces the scenario's rbf+ekf attitude errors."""
+    scn = _small_scenario(tmp_path)
+    exe = [sys.executable, "-m", "insthermal.cli"]
+    out = tmp_path / "sim"
+    r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    summ = json.loads(r.stdout)
+    rec = out / "records"
+    cmds = [line for line in (rec / "commands.txt").read_text().splitlines() if line.startswith("insthermal")]
+    nav = next(c for c in cmds if c.endswith("-o nav_rbf_ekf")).split()[1:]
+    r = subprocess.run(exe + nav, cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    for a in ("roll", "pitch", "yaw"):
+        for k in ("rms", "max", "final"):
+            assert got["attitude_error_deg"][a][k] == pytest.approx(summ["rbf+ekf"]["attitude_error_deg"][a][k],
+                                                                    rel=1e-6, abs=1e-9)
+    for a in "xyz":
+        assert got["gyro_bias_error_dph"][a]["rms"] == pytest.approx(
+            summ["rbf+ekf"]["gyro_bias_error_dph"][a]["rms"], rel=1e-6)
+    s = json.loads((rec / "nav_rbf_ekf" / "summary.json").read_text())
+    assert s["aiding"]["position"]["used"] == 900
+
+
+def _nav_csv(path, n=200, rate=10.0, accel=True, temp=True):
+    t = (np.arange(n) + 1) / rate
+    cols = {"time_s": t, "gyro_x": np.full(n, 11.52), "gyro_y": np.zeros(n), "gyro_z": np.full(n, -9.67)}
+    if accel:
+        cols.update(accel_x=np.zeros(n), accel_y=np.zeros(n), accel_z=np.full(n, -9.80))
+    if temp:
+        cols["temperature_c"] = np.full(n, 25.0)
+    write_columns_csv(path, cols)
+    return path
+
+
+def _fails(args, capsys, match):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0], err
+
+
+def test_navigate_bad_input(tmp_path, capsys):
+    out = tmp_path / "out"
+    good = _nav_csv(tmp_path / "imu.csv")
+    noacc = _nav_csv(tmp_path / "noacc.csv", accel=False)
+    _fails(["navigate", str(noacc), "--init-llh", "40,116,0", "-o", str(out)], capsys, "missing column(s) accel_x")
+    pos = tmp_path / "pos.csv"
+    write_columns_csv(pos, {"time_s": [100.0, 101.0], "latitude_deg": [40.0, 40.0], "longitude_deg": [116.0, 116.0],
+                            "height_m": [0.0, 0.0]})
+    _fails(["navigate", str(good), "--position", str(pos), "--init-rpy", "0,0,0", "-o", str(out)], capsys,
+           "no position aiding inside the record's span")
+    dup = tmp_path / "dup.csv"
+    write_columns_csv(dup, {"time_s": [1.0, 1.0, 2.0], "latitude_deg": [40.0] * 3, "longitude_deg": [116.0] * 3,
+                            "height_m": [0.0] * 3})
+    _fails(["navigate", str(good), "--position", str(dup), "--init-rpy", "0,0,0", "-o", str(out)], capsys,
+           "duplicate time at row 3")
+    uns = tmp_path / "uns.csv"
+    write_columns_csv(uns, {"time_s": [1.0, 3.0, 2.0], "latitude_deg": [40.0] * 3, "longitude_deg": [116.0] * 3,
+                            "height_m": [0.0] * 3})
+    _fails(["navigate", str(good), "--position", str(uns), "--init-rpy", "0,0,0", "-o", str(out)], capsys,
+           "unsorted time at row 4")
+    # a moving alignment window
+    moving = tmp_path / "moving.csv"
+    n = 200
+    cols = {"time_s": (np.arange(n) + 1) / 10.0, "gyro_x": np.zeros(n), "gyro_y": np.zeros(n),
+            "gyro_z": np.where(np.arange(n) > 100, 36000.0, 0.0),
+            "accel_x": np.zeros(n), "accel_y": np.zeros(n), "accel_z": np.full(n, -9.8)}
+    write_columns_csv(moving, cols)
+    _fails(["navigate", str(moving), "--init-llh", "40,116,0", "--align-s", "15", "-o", str(out)], capsys,
+           "not static in the alignment window")
+    # a model without a temperature column
+    from insthermal.model import ThermalBiasModel
+    from insthermal.records import ThermalRecord
+
+    t = np.arange(600.0)
+    m = ThermalBiasModel().fit(ThermalRecord(t, 20 + t / 60, np.column_stack([np.sin(t / 100)] * 3) * 1e-6))
+    m.save(tmp_path / "m.json")
+    notemp = _nav_csv(tmp_path / "notemp.csv", temp=False)
+    _fails(["navigate", str(notemp), "-m", str(tmp_path / "m.json"), "--init-llh", "40,116,0", "-o", str(out)], capsys,
+           "needs a temperature_c column")
+    _fails(["navigate", str(good), "--init-llh", "40,116,0", "--accel-unit", "furlong", "-o", str(out)], capsys,
+           "unknown accelerometer unit")
+    _fails(["navigate", str(good), "--init-llh", "40,116,0", "-o", str(good)], capsys, "would overwrite the input")
+    assert not out.exists()  # nothing written by any failed command
+    # the good record runs (static, gyrocompassed)
+    assert main(["navigate", str(good), "--init-llh", "40,116,0", "--align-s", "10", "-o", str(out)]) == 0
+    assert (out / "solution.csv").exists() and (out / "summary.json").exists()
+
+
+def test_nav_record_checks():
+    t = np.arange(1.0, 11.0)
+    with pytest.raises(ValueError, match="irregular IMU interval"):
+        NavRecord(np.r_[t[:5], t[6:]], np.zeros((9, 3)), np.zeros((9, 3)))
+    with pytest.raises(ValueError, match="`dv` must have shape"):
+        NavRecord(t, np.zeros((10, 3)), np.zeros((3, 10)))
+    with pytest.raises(ValueError, match="NaN/inf"):
+        NavRecord(t, np.full((10, 3), np.nan), np.zeros((10, 3)))
