@@ -22,9 +22,11 @@ import json
 import sys
 import warnings
 
+import numpy as np
+
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
-from insthermal.records import RecordWarning, check_outputs, read_record_csv, write_record_csv
+from insthermal.records import RecordWarning, check_outputs, read_record_csv
 from insthermal.selection import load_model
 from insthermal.units import GYRO_UNITS, gyro_unit_factor
 
@@ -38,7 +40,7 @@ def _add_read_opts(p):
 
 def _read(path, a):
     return read_record_csv(path, gyro_unit=a.gyro_unit, drop_nonfinite=a.drop_nan, skip_s=a.skip_s,
-                           until_s=a.until_s, carry=a.cmd == "compensate")
+                           until_s=a.until_s, carry=False)
 
 
 def build_parser():
@@ -72,6 +74,8 @@ def build_parser():
     c.add_argument("record", metavar="RECORD.csv")
     c.add_argument("-m", "--model", required=True, metavar="MODEL.json")
     c.add_argument("-o", "--output", required=True, metavar="OUT.csv")
+    c.add_argument("--force", action="store_true",
+                   help="compensate a record that already carries bias_x/y/z (its bias columns are replaced)")
     _add_read_opts(c)
 
     e = sub.add_parser("evaluate", help="drift before/after compensation on a record")
@@ -208,13 +212,32 @@ def _predict(m, r):
 
 
 def _cmd_compensate(a):
+    from insthermal.records import REQUIRED_COLUMNS, ThermalRecord, read_table_csv, rewrite_record_csv, validate_series
+    from insthermal.units import canonical_gyro_unit
+
     check_outputs([a.output], [a.record, a.model])
     m = load_model(a.model)
-    r = _read(a.record, a)
+    factor = gyro_unit_factor(a.gyro_unit)
+    header, d, _ = read_table_csv(a.record, REQUIRED_COLUMNS)
+    done = [c for c in ("bias_x", "bias_y", "bias_z") if c in header]
+    if done and not a.force:
+        raise ValueError(f"{a.record}: already carries {', '.join(done)} (a compensated record?); compensating it "
+                         "again would subtract the bias twice; use --force to do it anyway")
+    g = np.column_stack([d[c] for c in ("gyro_x", "gyro_y", "gyro_z")]) * factor
+    t, T, g, keep = validate_series(d["time_s"], d["temperature_c"], g, a.record, drop_nonfinite=a.drop_nan)
+    if a.skip_s is not None or a.until_s is not None:
+        r = ThermalRecord(t, T, g, name=a.record).trim(a.skip_s, a.until_s)
+        sel = np.isin(t, r.t_s)
+        keep[np.flatnonzero(keep)[~sel]] = False
+        t, T, g = r.t_s, r.temp_c, r.gyro
+    r = ThermalRecord(t, T, g, name=a.record, gyro_unit=canonical_gyro_unit(a.gyro_unit))
     bias, flags = _predict(m, r)
-    write_record_csv(a.output, r, gyro=r.gyro - bias,
-                     added={"bias_x": bias[:, 0], "bias_y": bias[:, 1], "bias_z": bias[:, 2],
-                            "extrapolated": flags.astype(int)})
+    comp = (g - bias) / factor
+    b = bias / factor
+    if not (np.all(np.isfinite(comp)) and np.all(np.isfinite(b))):
+        raise ValueError(f"{a.model}: the model predicts non-finite biases for {a.record}; nothing written")
+    rewrite_record_csv(a.record, a.output, keep, {c: comp[:, i] for i, c in enumerate(("gyro_x", "gyro_y", "gyro_z"))},
+                       {"bias_x": b[:, 0], "bias_y": b[:, 1], "bias_z": b[:, 2], "extrapolated": flags.astype(int)})
     print(f"wrote {a.output}: {len(r)} rows, {int(flags.sum())} extrapolated")
     return 0
 

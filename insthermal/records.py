@@ -9,6 +9,7 @@ other than the five known ones are carried through untouched (as text), so that
 from __future__ import annotations
 
 import csv
+import io
 import warnings
 from dataclasses import dataclass, field
 
@@ -100,7 +101,7 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
         kind = "duplicate" if np.all(dt[k] == 0) else "non-monotonic"
         raise ValueError(
             f"{name}: `time_s` must be strictly increasing; {k.size} {kind} timestamp(s), "
-            f"first at data row {k[0] + 1} (t = {t[k[0] + 1]!r} s after {t[k[0]]!r} s)"
+            f"first at data row {k[0] + 2} (t = {float(t[k[0] + 1])!r} s after {float(t[k[0]])!r} s)"
         )
     return t, T, g, keep
 
@@ -952,3 +953,74 @@ class staged_output_dir:
         else:
             os.rename(self.tmp, target)
         return False
+
+
+def rewrite_record_csv(src, dst, keep, replace, added):
+    """Copy a record CSV line by line, replacing some columns' numbers and appending columns.
+
+    Every field of a column not in ``replace`` is carried byte for byte (time stamps included);
+    replaced and added numbers are written in the shortest form that reads back to the same
+    double. The copy goes through a temporary file beside ``dst`` (all or nothing).
+
+    Parameters
+    ----------
+    src, dst : str or path-like
+    keep : ndarray of bool, shape (N,)
+        Which data rows (non-blank lines after the header, in order) are written.
+    replace : dict of str → ndarray, shape (K,)
+        New values of existing columns, K = keep.sum().
+    added : dict of str → ndarray, shape (K,)
+        Columns appended after the existing ones (integers are written as integers).
+    """
+    name = str(src)
+    keep = np.asarray(keep, dtype=bool)
+    K = int(keep.sum())
+    with _open_text(src, name) as fh:
+        header_line = fh.readline()
+        header = _parse_header(header_line, name)
+        # a column to append that exists already (a record compensated before) is replaced in place
+        replace = dict(replace)
+        for k in [k for k in added if k in header]:
+            replace[k] = added[k]
+        added = {k: v for k, v in added.items() if k not in header}
+        idx = {c: header.index(c) for c in replace}
+        for k, v in list(replace.items()) + list(added.items()):
+            if len(v) != K:
+                raise ValueError(f"{k}: {len(v)} values for {K} rows")
+        rep_cols = [(idx[c], np.asarray(v).tolist()) for c, v in replace.items()]
+        add_cols = [np.asarray(v).tolist() for v in added.values()]
+        ending = "\r\n" if header_line.endswith("\r\n") else "\n"
+
+        def fmt(x):
+            return repr(x) if isinstance(x, float) else str(x)
+
+        def write(out):
+            sep = "," if added else ""
+            out.write(header_line.rstrip("\r\n") + sep + ",".join(added) + ending)
+            i = j = 0
+            for line in fh:
+                body = line.rstrip("\r\n")
+                if not body.strip():
+                    continue
+                if i >= keep.size:
+                    raise ValueError(f"{name}: more data rows than were read; the file changed while being read")
+                if keep[i]:
+                    fields = body.split(",")
+                    # a quoted field with a comma inside is the only case a plain split gets wrong
+                    if len(fields) != len(header) and '"' in body:
+                        fields = next(csv.reader([body]))
+                        for c, vals in rep_cols:
+                            fields[c] = fmt(vals[j])
+                        sio = io.StringIO()
+                        csv.writer(sio, lineterminator="").writerow(fields + [fmt(v[j]) for v in add_cols])
+                        out.write(sio.getvalue() + ending)
+                    else:
+                        for c, vals in rep_cols:
+                            fields[c] = fmt(vals[j])
+                        out.write(",".join(fields) + sep + ",".join(fmt(v[j]) for v in add_cols) + ending)
+                    j += 1
+                i += 1
+            if j != K:
+                raise ValueError(f"{name}: {j} data rows written, {K} expected; the file changed while being read")
+
+        atomic_write(dst, write)

@@ -32,7 +32,7 @@ import numpy as np
 from insthermal.ekf import EKFConfig, rbf_process_noise
 from insthermal.metrics import drift_reduction, error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
-from insthermal.navigate import NavConfig, navigate
+from insthermal.navigate import NavConfig, NavigationWarning, navigate
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim import trajectory as tj
 from sim.closedloop import initial_rpy, judge, make_aiding, make_imu_record
@@ -393,9 +393,13 @@ def run_scenario(scn: Scenario, progress=None):
 
         ncfg = NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
                          gyro_bias_psd=extra_q, use_filter=use_ekf, **init)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore", ExtrapolationWarning)
+            warnings.simplefilter("always", NavigationWarning)
             nav = navigate(record, aids if use_ekf else [], model, ncfg)
+        for w in caught:
+            if issubclass(w.category, NavigationWarning):
+                warnings.warn(f"variant {v}: {w.message}", NavigationWarning, stacklevel=2)
         res = judge(nav, traj, truth)
         idx = truth.idx
         # Euler-angle errors (what a user reads off the INS), yaw wrapped

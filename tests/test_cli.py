@@ -76,3 +76,53 @@ def test_cli_errors_are_one_line_exit_2(csvs, capsys, tmp_path):
     assert "not an insthermal model" in capsys.readouterr().err
     assert main(["fit", str(tmp_path / "missing.csv"), "-o", str(bad)]) == 2
     assert "No such file" in capsys.readouterr().err
+
+
+def test_compensate_carries_columns_byte_for_byte_and_refuses_double_compensation(csvs, tmp_path, capsys):
+    """Epoch time stamps at 1 kHz and text columns come out exactly as they went in."""
+    d, (train, _) = csvs
+    model = tmp_path / "m.json"
+    assert main(["fit", str(train), "-o", str(model)]) == 0
+    n = 3000
+    rng = np.random.default_rng(3)
+    lines = ["time_s,temperature_c,gyro_x,gyro_y,gyro_z,note"]
+    for k in range(n):
+        t = f"{1702460000 + (k + 1) // 1000}.{(k + 1) % 1000:03d}"  # 1 kHz epoch stamps: 12 digits do not hold them
+        lines.append(f"{t},{25 + k * 1e-3:.3f},{rng.normal():.6f},{rng.normal():.6f},{rng.normal():.6f},run \"A\"")
+    src = tmp_path / "epoch.csv"
+    src.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "comp.csv"
+    assert main(["compensate", str(src), "-m", str(model), "-o", str(out)]) == 0
+    rows_in = [r.split(",") for r in src.read_text().splitlines()]
+    rows_out = [r.split(",") for r in out.read_text().splitlines()]
+    assert rows_out[0] == rows_in[0] + ["bias_x", "bias_y", "bias_z", "extrapolated"]
+    assert len(rows_out) == len(rows_in)
+    for a, b in zip(rows_in[1:], rows_out[1:], strict=True):
+        assert (a[0], a[1], a[5]) == (b[0], b[1], b[5])  # time, temperature, the text column: byte for byte
+        for i in (2, 3, 4):  # compensated = raw − bias, in the file's unit
+            assert float(b[i]) == pytest.approx(float(a[i]) - float(b[4 + i]), abs=1e-12)
+    capsys.readouterr()
+    again = tmp_path / "twice.csv"
+    assert main(["compensate", str(out), "-m", str(model), "-o", str(again)]) == 2
+    assert "already carries bias_x" in capsys.readouterr().err
+    assert not again.exists()
+    assert main(["compensate", str(out), "-m", str(model), "-o", str(again), "--force"]) == 0
+    rows2 = [r.split(",") for r in again.read_text().splitlines()]
+    assert rows2[0] == rows_out[0]  # the bias columns are replaced, not appended twice
+    assert [r[0] for r in rows2] == [r[0] for r in rows_in]
+    before = src.read_bytes()
+    assert main(["compensate", str(src), "-m", str(model), "-o", str(src)]) == 2
+    assert "would overwrite the input" in capsys.readouterr().err
+    assert src.read_bytes() == before
+
+
+def test_plotting_leaves_the_backend_alone(tmp_path):
+    import matplotlib
+
+    from insthermal import plots
+
+    before = matplotlib.get_backend()
+    fig = plots.temperature_profile(np.arange(10.0), {"coil": np.arange(10.0)}, tmp_path / "t.png")
+    assert matplotlib.get_backend() == before
+    assert (tmp_path / "t.png").stat().st_size > 1000
+    assert type(fig).__name__ == "Figure"
