@@ -69,6 +69,9 @@ class EKFConfig:
         about axes that rotate (a land vehicle's z in turns).
     gyro_sf_sigma : float
         Initial σ of the scale-factor errors (random constants), dimensionless.
+    accel_bias_rw : array_like (3,), optional
+        Random-walk PSD of the accelerometer bias, m²/s⁵ (default: a token 0.1 % of σ per hour).
+        Use it to cover bias instability (2σ²/τ) and thermal drift (:func:`accel_process_noise`).
     """
 
     gyro_arw: float = 5.8e-7
@@ -82,6 +85,7 @@ class EKFConfig:
     att_sigma_rad: tuple = (1e-4, 1e-4, 1e-3)
     scale_factor_states: bool = False
     gyro_sf_sigma: float = 1e-3
+    accel_bias_rw: tuple | None = None
 
     def __post_init__(self):
         for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps", "gyro_sf_sigma"):
@@ -92,9 +96,10 @@ class EKFConfig:
             v = np.asarray(getattr(self, k), dtype=float)
             if v.shape != (3,) or np.any(~(v > 0)):
                 raise ValueError(f"`{k}` must be 3 positive numbers, got {getattr(self, k)!r}")
-        rw = np.asarray(self.gyro_bias_rw, dtype=float)
-        if rw.shape != (3,) or np.any(rw < 0) or not np.all(np.isfinite(rw)):
-            raise ValueError(f"`gyro_bias_rw` must be 3 non-negative numbers, got {self.gyro_bias_rw!r}")
+        for k in ("gyro_bias_rw",) + (("accel_bias_rw",) if self.accel_bias_rw is not None else ()):
+            rw = np.asarray(getattr(self, k), dtype=float)
+            if rw.shape != (3,) or np.any(rw < 0) or not np.all(np.isfinite(rw)):
+                raise ValueError(f"`{k}` must be 3 non-negative numbers, got {getattr(self, k)!r}")
 
 
 @dataclass(frozen=True)
@@ -270,9 +275,11 @@ class ResidualBiasEKF:
         self._gm_rate = np.where(gm, -1.0 / np.where(gm, tau, 1.0), 0.0)
         sig_b = np.asarray(c.gyro_bias_sigma, dtype=float)
         qb = np.where(gm, 2 * sig_b**2 / np.where(gm, tau, 1.0), np.asarray(c.gyro_bias_rw, float))
-        qa = (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0
+        # accelerometer bias: a random walk; by default a token one (0.1 % of σ an hour)
+        qa = (np.full(3, (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0)
+              if c.accel_bias_rw is None else np.asarray(c.accel_bias_rw, dtype=float))
         self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
-                                   np.full(3, qa), np.full(3 if c.scale_factor_states else 0,
+                                   qa, np.full(3 if c.scale_factor_states else 0,
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0)])
 
     @property
@@ -284,7 +291,8 @@ class ResidualBiasEKF:
         """1σ of every error state, shape (n,)."""
         return np.sqrt(np.diag(self.kf.P))
 
-    def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None):
+    def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None,
+                  extra_accel_bias_psd=None):
         """Predict over one aiding interval.
 
         Parameters
@@ -304,13 +312,18 @@ class ResidualBiasEKF:
             Additional residual-bias PSD (rad²/s³), e.g. :func:`rbf_process_noise`.
         omega_ib_b : ndarray, shape (3,) or (S, 3), optional
             Mean body rate, rad/s (needed with scale-factor states).
+        extra_accel_bias_psd : ndarray, shape (3,), optional
+            Additional accelerometer-bias random-walk PSD (m²/s⁵), e.g. the thermal part.
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
         qc = self._qc
-        if extra_gyro_bias_psd is not None:
+        if extra_gyro_bias_psd is not None or extra_accel_bias_psd is not None:
             qc = qc.copy()
-            qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
+            if extra_gyro_bias_psd is not None:
+                qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
+            if extra_accel_bias_psd is not None:
+                qc[12:15] += np.asarray(extra_accel_bias_psd, dtype=float)
         if self.DIM == 18 and omega_ib_b is None:
             raise ValueError("`omega_ib_b` is required when the filter has scale-factor states")
         C = np.ascontiguousarray(C_nb, dtype=float).reshape(-1, 3, 3)

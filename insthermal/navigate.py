@@ -76,7 +76,15 @@ class NavConfig:
     block_s : float
         Rows are compensated in blocks of this length (bounded memory on long logs).
     nis_window : int
-        Epochs in the moving window of the NIS monitor.
+        Epochs in a window of the NIS monitor.
+    gyro_bias_temp_coeff, accel_bias_temp_coeff : tuple of 3, optional
+        Temperature sensitivity of what the filter must track (rad/s/°C, m/s²/°C; a datasheet's
+        bias temperature coefficient, or the part the thermal model leaves): the bias then moves at
+        k·dT/dt, and the filter's random-walk PSD is raised by (k·|dT/dt|)²·τ at every epoch
+        (τ = ``temp_coeff_tau_s``), so that its σ grows at least as fast as the drift over τ.
+        Needs a temperature column.
+    temp_coeff_tau_s : float
+        The time over which the temperature-driven drift must be covered, s.
     """
 
     ekf: EKFConfig = field(default_factory=EKFConfig)
@@ -92,6 +100,9 @@ class NavConfig:
     store_prior: bool = False
     block_s: float = 600.0
     nis_window: int = 60
+    gyro_bias_temp_coeff: tuple | None = None
+    accel_bias_temp_coeff: tuple | None = None
+    temp_coeff_tau_s: float = 600.0
 
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
@@ -412,7 +423,12 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
 
     # ---- thermal input: rate (if the model or the noise model need it) and the prediction per block
     rate = None
-    needs_rate = model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
+    tc_g = None if cfg.gyro_bias_temp_coeff is None else np.abs(np.asarray(cfg.gyro_bias_temp_coeff, dtype=float))
+    tc_a = None if cfg.accel_bias_temp_coeff is None else np.abs(np.asarray(cfg.accel_bias_temp_coeff, dtype=float))
+    if (tc_g is not None or tc_a is not None) and record.temp_c is None:
+        raise ValueError(f"{name}: temperature coefficients of the biases need a temperature_c column")
+    needs_rate = (model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
+                  or tc_g is not None or tc_a is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
     if model is not None:
@@ -581,12 +597,20 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 jj = starts[k]
                 extra = cfg.gyro_bias_psd(float(t_s[ends[k] - 1]), 0.0 if rate is None else float(rate[jj]),
                                           bool(fl[j0:j1].any()) if f_rows is not None else False)
+            extra_a = None
+            if tc_g is not None or tc_a is not None:
+                rr = abs(float(rate[starts[k]]))
+                if tc_g is not None:
+                    eg = (tc_g * rr) ** 2 * cfg.temp_coeff_tau_s
+                    extra = eg if extra is None else extra + eg
+                if tc_a is not None:
+                    extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
             w_b = None
             if ekf.DIM == 18:
                 w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
                     / (cnts[:, None] * dt)
             ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
-                          s[0], s[2], s[3:6], extra, omega_ib_b=w_b)
+                          s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a)
             had = False
             for kind in AIDING_ORDER:
                 if kind not in at_epoch:

@@ -320,6 +320,8 @@ def _ekf_config(scn, spec, residual):
         gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(e["bias_tau_s"],) * 3,
         accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
                                          np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
+        # accelerometer bias instability as a random walk of the same short-term spread, 2σ²/τ
+        accel_bias_rw=(2 * (spec.accel_bi_ug * UG_TO_MPS2) ** 2 / spec.accel_bi_tau_s if noise else 0.0,) * 3,
         pos_sigma_m=0.01, vel_sigma_mps=0.001, scale_factor_states=e["scale_factor_states"],
         gyro_sf_sigma=max(3 * spec.gyro_sf_ppm * 1e-6, 1e-6),
         att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2
@@ -391,8 +393,10 @@ def run_scenario(scn: Scenario, progress=None):
             def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):
                 return rbf_process_noise(rate, ex, (k,) * 3, (edge,) * 3, tau)
 
+        # the datasheet figure a user has: the accelerometer bias temperature coefficient
+        tc_a = (float(np.abs(spec.accel_tc_ug_per_c).max()) * UG_TO_MPS2,) * 3 if imu_s["thermal"] else None
         ncfg = NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
-                         gyro_bias_psd=extra_q, use_filter=use_ekf, **init)
+                         gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a, **init)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("always", NavigationWarning)
