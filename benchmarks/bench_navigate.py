@@ -101,12 +101,13 @@ def _big(d):
     size = os.path.getsize(p) / 1024**2
     exe = os.path.join(os.path.dirname(sys.executable), "insthermal")
     m = os.path.join(d, "m.json")
-    kids = "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024"
-    w, _ = _in_child(f"subprocess.run([{exe!r}, 'fit', {p!r}, '-o', {m!r}], check=True); print({kids})",
-                     "import subprocess")
-    w2, _ = _in_child(f"subprocess.run([{exe!r}, 'compensate', {p!r}, '-m', {m!r}, '-o', "
-                      f"{os.path.join(d, 'c.csv')!r}], check=True); print({kids})", "import subprocess")
-    print(f"1 kHz × 2 h thermal record ({size:.0f} MB): fit {w:.1f} s, compensate {w2:.1f} s (targets ≤ 30 s)")
+    out = []
+    for cmd in (["fit", p, "-o", m], ["compensate", p, "-m", m, "-o", os.path.join(d, "c.csv")]):
+        t = time.perf_counter()
+        r = subprocess.run(["/usr/bin/time", "-f", "%M", exe] + cmd, capture_output=True, text=True, check=True)
+        out.append((time.perf_counter() - t, int(r.stderr.strip().splitlines()[-1]) / 1024))
+    print(f"1 kHz × 2 h thermal record ({size:.0f} MB): fit {out[0][0]:.1f} s, {out[0][1]:.0f} MB peak; compensate "
+          f"{out[1][0]:.1f} s, {out[1][1]:.0f} MB peak (targets ≤ 30 s, ≤ 2 GB)")
 
 
 if __name__ == "__main__":

@@ -987,39 +987,80 @@ def rewrite_record_csv(src, dst, keep, replace, added):
         for k, v in list(replace.items()) + list(added.items()):
             if len(v) != K:
                 raise ValueError(f"{k}: {len(v)} values for {K} rows")
-        rep_cols = [(idx[c], np.asarray(v).tolist()) for c, v in replace.items()]
-        add_cols = [np.asarray(v).tolist() for v in added.values()]
-        ending = "\r\n" if header_line.endswith("\r\n") else "\n"
+        # numbers → text a chunk at a time (bounded memory), a row's numbers in one %-format (the fastest
+        # formatting Python has); 15 significant digits: every decimal of ≤ 15 digits comes back as written
+        rep = sorted(((idx[c], np.asarray(v)) for c, v in replace.items()), key=lambda x: x[0])
+        add = [np.asarray(v) for v in added.values()]
+        cols_r = [c for c, _ in rep]
+        contiguous = bool(rep) and cols_r == list(range(cols_r[0], cols_r[0] + len(cols_r)))
 
-        def fmt(x):
-            return repr(x) if isinstance(x, float) else str(x)
+        def spec(v):
+            return "%.15g" if v.dtype.kind == "f" else "%d"
+
+        fmt_r = ",".join(spec(v) for _, v in rep)
+        fmt_a = ",".join(spec(v) for v in add)
+
+        def rows(fmt, arrays, j, nk):
+            if not arrays:
+                return [""] * nk
+            return [fmt % t for t in zip(*(v[j:j + nk].tolist() for v in arrays), strict=True)]
+
+        def texts(v):
+            return list(map(spec(v).__mod__, v.tolist()))
+
+        sep = "," if added else ""
+        ending = "\r\n" if header_line.endswith("\r\n") else "\n"
+        nfield = len(header)
 
         def write(out):
-            sep = "," if added else ""
+            import itertools
+
             out.write(header_line.rstrip("\r\n") + sep + ",".join(added) + ending)
             i = j = 0
-            for line in fh:
-                body = line.rstrip("\r\n")
-                if not body.strip():
-                    continue
-                if i >= keep.size:
+            while True:
+                chunk = list(itertools.islice(fh, 200_000))
+                if not chunk:
+                    break
+                bodies = [x.rstrip("\r\n") for x in chunk]
+                bodies = [x for x in bodies if x.strip()]
+                if i + len(bodies) > keep.size:
                     raise ValueError(f"{name}: more data rows than were read; the file changed while being read")
-                if keep[i]:
+                kp = keep[i:i + len(bodies)]
+                nk = int(kp.sum())
+                tails = rows(fmt_a, add, j, nk)
+                if contiguous:
+                    rtx = rows(fmt_r, [v for _, v in rep], j, nk)
+                    c0, c1 = cols_r[0], cols_r[-1] + 1
+                else:
+                    rc = [(c, texts(v[j:j + nk])) for c, v in rep]
+                buf = []
+                jj = 0
+                for body, k in zip(bodies, kp.tolist(), strict=True):
+                    if not k:
+                        continue
                     fields = body.split(",")
-                    # a quoted field with a comma inside is the only case a plain split gets wrong
-                    if len(fields) != len(header) and '"' in body:
+                    quoted = len(fields) != nfield and '"' in body
+                    if quoted:
+                        # a quoted field with a comma inside: the only case a plain split gets wrong
                         fields = next(csv.reader([body]))
-                        for c, vals in rep_cols:
-                            fields[c] = fmt(vals[j])
-                        sio = io.StringIO()
-                        csv.writer(sio, lineterminator="").writerow(fields + [fmt(v[j]) for v in add_cols])
-                        out.write(sio.getvalue() + ending)
+                    if contiguous and not quoted:
+                        fields[c0:c1] = [rtx[jj]]
+                    elif contiguous:
+                        fields[c0:c1] = rtx[jj].split(",")
                     else:
-                        for c, vals in rep_cols:
-                            fields[c] = fmt(vals[j])
-                        out.write(",".join(fields) + sep + ",".join(fmt(v[j]) for v in add_cols) + ending)
-                    j += 1
-                i += 1
+                        for c, vals in rc:
+                            fields[c] = vals[jj]
+                    if quoted:
+                        sio = io.StringIO()
+                        csv.writer(sio, lineterminator="").writerow(fields)
+                        buf.append(sio.getvalue() + sep + tails[jj])
+                    else:
+                        buf.append(",".join(fields) + sep + tails[jj])
+                    jj += 1
+                if buf:
+                    out.write(ending.join(buf) + ending)
+                i += len(bodies)
+                j += nk
             if j != K:
                 raise ValueError(f"{name}: {j} data rows written, {K} expected; the file changed while being read")
 
