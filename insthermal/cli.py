@@ -135,6 +135,20 @@ def build_parser():
                     help="filter: initial roll/pitch σ, deg (default: from the alignment, or 0.005)")
     nv.add_argument("--init-heading-sigma", type=float, default=None,
                     help="filter: initial heading σ, deg (default: from the alignment, or 0.05)")
+    nv.add_argument("--accel-bias-instability", type=float, default=5.0,
+                    help="filter: accelerometer bias instability, µg (random walk 2σ²/τ)")
+    nv.add_argument("--accel-bias-tau-s", type=float, default=600.0, help="filter: its correlation time, s")
+    nv.add_argument("--gyro-temp-coeff", default=None, metavar="K[,K,K]",
+                    help="filter: gyro bias temperature coefficient the filter must track, deg/h/°C (with a "
+                         "model: what the model leaves); needs temperature_c")
+    nv.add_argument("--accel-temp-coeff", default=None, metavar="K[,K,K]",
+                    help="filter: accelerometer bias temperature coefficient, µg/°C; needs temperature_c")
+    nv.add_argument("--gyro-rate-coeff", default=None, metavar="K[,K,K]",
+                    help="filter: gyro bias sensitivity to the temperature rate, deg/h per °C/min")
+    nv.add_argument("--temp-coeff-tau-s", type=float, default=600.0,
+                    help="filter: how long a temperature-driven drift lasts one way (a warm-up, a ramp), s")
+    nv.add_argument("--gyro-sf-misalignment", type=float, default=None,
+                    help="filter: unmodelled gyro scale factor + misalignment, ppm (µrad): covers turns")
     nv.add_argument("--init-pos-sigma", type=float, default=1.0, help="filter: initial position σ, m")
     nv.add_argument("--init-vel-sigma", type=float, default=0.01, help="filter: initial velocity σ, m/s")
     nv.add_argument("--no-plots", action="store_true", help="do not write figures")

@@ -292,7 +292,7 @@ class ResidualBiasEKF:
         return np.sqrt(np.diag(self.kf.P))
 
     def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None,
-                  extra_accel_bias_psd=None):
+                  extra_accel_bias_psd=None, extra_attitude_psd=None):
         """Predict over one aiding interval.
 
         Parameters
@@ -314,12 +314,17 @@ class ResidualBiasEKF:
             Mean body rate, rad/s (needed with scale-factor states).
         extra_accel_bias_psd : ndarray, shape (3,), optional
             Additional accelerometer-bias random-walk PSD (m²/s⁵), e.g. the thermal part.
+        extra_attitude_psd : float, optional
+            Additional attitude white-noise PSD (rad²/s), e.g. unmodelled scale factor and
+            misalignment during rotations.
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
         qc = self._qc
-        if extra_gyro_bias_psd is not None or extra_accel_bias_psd is not None:
+        if extra_gyro_bias_psd is not None or extra_accel_bias_psd is not None or extra_attitude_psd is not None:
             qc = qc.copy()
+            if extra_attitude_psd is not None:
+                qc[6:9] += float(extra_attitude_psd)
             if extra_gyro_bias_psd is not None:
                 qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
             if extra_accel_bias_psd is not None:

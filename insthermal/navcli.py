@@ -46,7 +46,7 @@ def _ekf_config(a, alignment_sigmas=None):
     from insthermal.ekf import EKFConfig
 
     for flag in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "gyro_bias_tau_s", "accel_bias_sigma", "init_pos_sigma",
-                 "init_vel_sigma"):
+                 "init_vel_sigma", "accel_bias_tau_s"):
         _positive(getattr(a, flag), "--" + flag.replace("_", "-"))
     tilt = a.init_tilt_sigma
     head = a.init_heading_sigma
@@ -58,7 +58,23 @@ def _ekf_config(a, alignment_sigmas=None):
     return EKFConfig(gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
                      gyro_bias_sigma=(a.gyro_bias_sigma * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(a.gyro_bias_tau_s,) * 3,
                      accel_bias_sigma=(a.accel_bias_sigma * UG_TO_MPS2,) * 3, pos_sigma_m=a.init_pos_sigma,
-                     vel_sigma_mps=a.init_vel_sigma, att_sigma_rad=(tilt * DEG, tilt * DEG, head * DEG))
+                     vel_sigma_mps=a.init_vel_sigma, att_sigma_rad=(tilt * DEG, tilt * DEG, head * DEG),
+                     accel_bias_rw=(2 * (a.accel_bias_instability * UG_TO_MPS2) ** 2 / a.accel_bias_tau_s,) * 3)
+
+
+def _coeffs(text, flag, factor):
+    """'K' or 'K,K,K' → (3,) in SI."""
+    if text is None:
+        return None
+    try:
+        v = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        v = []
+    if len(v) == 1:
+        v = v * 3
+    if len(v) != 3 or not all(math.isfinite(x) and x >= 0 for x in v):
+        raise ValueError(f"{flag} must be one or three non-negative numbers, got {text!r}")
+    return tuple(x * factor for x in v)
 
 
 def cmd_navigate(a):
@@ -117,9 +133,22 @@ def cmd_navigate(a):
         tilt = math.degrees(a.accel_bias_sigma * UG_TO_MPS2 / 9.8)
         head = math.degrees(min(math.pi, a.gyro_bias_sigma * DPH_TO_RPS / (OMEGA_IE * max(math.cos(lat), 1e-3))))
         align_sig = (tilt, head)
+    if a.accel_bias_instability < 0 or not math.isfinite(a.accel_bias_instability):
+        raise ValueError(f"--accel-bias-instability must be a non-negative number, got {a.accel_bias_instability!r}")
+    sfm = a.gyro_sf_misalignment
+    if sfm is not None and not (math.isfinite(sfm) and sfm >= 0):
+        raise ValueError(f"--gyro-sf-misalignment must be a non-negative number, got {sfm!r}")
     cfg = NavConfig(ekf=_ekf_config(a, align_sig), init_llh=init_llh, init_v_n=init_v, init_rpy=init_rpy,
                     align_s=_positive(a.align_s, "--align-s"), vertical=a.vertical,
-                    output_interval_s=a.output_interval_s)
+                    output_interval_s=a.output_interval_s,
+                    gyro_bias_temp_coeff=_coeffs(a.gyro_temp_coeff, "--gyro-temp-coeff", DPH_TO_RPS),
+                    accel_bias_temp_coeff=_coeffs(a.accel_temp_coeff, "--accel-temp-coeff", UG_TO_MPS2),
+                    gyro_bias_rate_coeff=_coeffs(a.gyro_rate_coeff, "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
+                    temp_coeff_tau_s=_positive(a.temp_coeff_tau_s, "--temp-coeff-tau-s"),
+                    gyro_sf_misalignment=None if sfm is None else sfm * 1e-6)
+    if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.accel_temp_coeff, a.gyro_rate_coeff)):
+        raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "
+                         "none")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         sol = navigate(rec, aids, model, cfg)

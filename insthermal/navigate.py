@@ -85,6 +85,18 @@ class NavConfig:
         Needs a temperature column.
     temp_coeff_tau_s : float
         The time over which the temperature-driven drift must be covered, s.
+    gyro_sf_misalignment : float, optional
+        Unmodelled gyro scale-factor and misalignment error m (dimensionless, e.g. 20 µrad +
+        5 ppm): a rotation by L rad turns the attitude by up to m·L. The filter's attitude PSD is
+        raised at every epoch by m²·L²·τ/Δt² (L: the epoch's rotation path, Δt: its length,
+        τ = ``rotation_tau_s``): a random walk that grows as fast as that systematic error over a
+        turn lasting τ.
+    rotation_tau_s : float
+        Duration of a typical turn or sweep, s.
+    gyro_bias_rate_coeff : tuple of 3, optional
+        Sensitivity of the bias to the temperature *rate* (rad/s per °C/s; the Shupe term a
+        temperature-only model leaves): the bias then moves at k·d²T/dt², covered like the
+        temperature coefficients, by (k·|d²T/dt²|)²·τ.
     """
 
     ekf: EKFConfig = field(default_factory=EKFConfig)
@@ -103,6 +115,9 @@ class NavConfig:
     gyro_bias_temp_coeff: tuple | None = None
     accel_bias_temp_coeff: tuple | None = None
     temp_coeff_tau_s: float = 600.0
+    gyro_sf_misalignment: float | None = None
+    rotation_tau_s: float = 10.0
+    gyro_bias_rate_coeff: tuple | None = None
 
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
@@ -196,6 +211,8 @@ class NavSolution:
         :attr:`state_names`.
     P_att : ndarray, shape (K, 3, 3)
         Covariance of ψ (NaN without a filter), rad².
+    P_gyro_bias : ndarray, shape (K, 3, 3)
+        Covariance of the residual gyro bias (NaN without a filter), rad²/s².
     nis : ndarray, shape (K,)
         Sum of the NIS of the epoch's updates (NaN where none), with ``nis_dof`` degrees of freedom.
     nis_dof : ndarray of int, shape (K,)
@@ -218,6 +235,7 @@ class NavSolution:
     gyro_sf: np.ndarray
     sigma: np.ndarray
     P_att: np.ndarray
+    P_gyro_bias: np.ndarray
     nis: np.ndarray
     nis_dof: np.ndarray
     updates: dict
@@ -419,18 +437,25 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         raise ValueError("`use_filter` needs aiding")
     hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
     info = {"name": name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": t0,
-            "nis_window": cfg.nis_window}
+            "nis_window": cfg.nis_window, "nav_config": cfg}
 
     # ---- thermal input: rate (if the model or the noise model need it) and the prediction per block
     rate = None
     tc_g = None if cfg.gyro_bias_temp_coeff is None else np.abs(np.asarray(cfg.gyro_bias_temp_coeff, dtype=float))
     tc_a = None if cfg.accel_bias_temp_coeff is None else np.abs(np.asarray(cfg.accel_bias_temp_coeff, dtype=float))
-    if (tc_g is not None or tc_a is not None) and record.temp_c is None:
+    kr_g = None if cfg.gyro_bias_rate_coeff is None else np.abs(np.asarray(cfg.gyro_bias_rate_coeff, dtype=float))
+    if (tc_g is not None or tc_a is not None or kr_g is not None) and record.temp_c is None:
         raise ValueError(f"{name}: temperature coefficients of the biases need a temperature_c column")
     needs_rate = (model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
-                  or tc_g is not None or tc_a is not None)
+                  or tc_g is not None or tc_a is not None or kr_g is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
+    accel_T = None
+    if kr_g is not None:
+        # d²T/dt² from the smoothed rate, smoothed again over the same window (it is a second derivative)
+        from insthermal.records import temperature_rate as _rate
+
+        accel_T = _rate(t_s, rate)
     if model is not None:
         info["thermal_model"] = {"inputs": getattr(model, "inputs", "temperature")}
 
@@ -499,6 +524,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     post = np.empty((K, 10))
     sig = np.full((K, dim), np.nan)
     P_att = np.full((K, 3, 3), np.nan)
+    P_bg = np.full((K, 3, 3), np.nan)
     b_est = np.zeros((K, 3))
     f_mean = np.zeros((K, 3))
     a_est = np.zeros((K, 3))
@@ -598,6 +624,14 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 extra = cfg.gyro_bias_psd(float(t_s[ends[k] - 1]), 0.0 if rate is None else float(rate[jj]),
                                           bool(fl[j0:j1].any()) if f_rows is not None else False)
             extra_a = None
+            extra_att = None
+            if cfg.gyro_sf_misalignment:
+                L = float(np.sqrt((d * d).sum(axis=1)).sum())
+                T = cnt * dt
+                extra_att = (cfg.gyro_sf_misalignment * L) ** 2 * cfg.rotation_tau_s / (T * T)
+            if kr_g is not None:
+                eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * cfg.temp_coeff_tau_s
+                extra = eg if extra is None else extra + eg
             if tc_g is not None or tc_a is not None:
                 rr = abs(float(rate[starts[k]]))
                 if tc_g is not None:
@@ -610,7 +644,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
                     / (cnts[:, None] * dt)
             ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
-                          s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a)
+                          s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a,
+                          extra_attitude_psd=extra_att)
             had = False
             for kind in AIDING_ORDER:
                 if kind not in at_epoch:
@@ -646,6 +681,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             P = ekf.P
             sig[k] = np.sqrt(np.diag(P))
             P_att[k] = P[6:9, 6:9]
+            P_bg[k] = P[9:12, 9:12]
             a_est[k] = ekf.accel_bias_
             sf_est[k] = ekf.gyro_sf_
         e0 = e1
@@ -662,7 +698,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     q = post[:, 6:10]
     sol = NavSolution(t_s=t_s[ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(), q_nb=q.copy(),
                       gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,
-                      P_att=P_att, nis=nis, nis_dof=nis_dof, updates=updates, prior_state=prior_state,
+                      P_att=P_att, P_gyro_bias=P_bg, nis=nis, nis_dof=nis_dof, updates=updates, prior_state=prior_state,
                       prior_P=prior_P, prior_gyro_bias=prior_b, info=info)
     if use_filter:
         flags, ratio = sol.nis_monitor(cfg.nis_window)

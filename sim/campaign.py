@@ -240,7 +240,30 @@ def _ekf_flags(sol):
             f"--accel-bias-sigma {c.accel_bias_sigma[0] / UG_TO_MPS2!r}",
             f"--init-tilt-sigma {r(np.degrees(c.att_sigma_rad[0]))}",
             f"--init-heading-sigma {r(np.degrees(c.att_sigma_rad[2]))}",
-            f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"]
+            f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"] + _nav_flags(sol, c)
+
+
+def _nav_flags(sol, c):
+    """The covering-noise options of a solution's NavConfig as navigate flags (edge units)."""
+    import math
+
+    from insthermal.units import DPH_TO_RPS, UG_TO_MPS2
+
+    n = sol.info["nav_config"]
+    out = []
+    if c.accel_bias_rw is not None:
+        # 2σ²/τ with τ = 600 s written back as σ
+        out += [f"--accel-bias-instability {math.sqrt(c.accel_bias_rw[0] * 600.0 / 2) / UG_TO_MPS2!r}",
+                "--accel-bias-tau-s 600.0"]
+    for flag, v, k in (("--gyro-temp-coeff", n.gyro_bias_temp_coeff, DPH_TO_RPS),
+                       ("--accel-temp-coeff", n.accel_bias_temp_coeff, UG_TO_MPS2),
+                       ("--gyro-rate-coeff", n.gyro_bias_rate_coeff, DPH_TO_RPS * 60.0)):
+        if v is not None:
+            out.append(f"{flag} " + ",".join(repr(float(x) / k) for x in v))
+    out.append(f"--temp-coeff-tau-s {float(n.temp_coeff_tau_s)!r}")
+    if n.gyro_sf_misalignment:
+        out.append(f"--gyro-sf-misalignment {n.gyro_sf_misalignment * 1e6!r}")
+    return out
 
 
 def write_campaign(summaries, outdir):

@@ -329,6 +329,28 @@ def _ekf_config(scn, spec, residual):
     )
 
 
+def consistency(nav, res):
+    """Per filter variant: the NIS of every aiding kind, the NIS monitor, and — with the truth — the NEES of
+    the attitude and gyro-bias blocks (after each epoch) with the fraction inside their 95 % χ²(3) band and
+    RMS(error/σ) per state."""
+    from scipy.stats import chi2
+
+    sm = nav.summary()
+    out = {"aiding": sm["aiding"], "nis_monitor": sm["nis_monitor"]}
+    lo, hi = chi2.ppf([0.025, 0.975], 3)
+    for key, err, P in (("attitude", res.att_err, nav.P_att),
+                        ("gyro_bias", res.gyro_bias_est - res.gyro_bias_true, nav.P_gyro_bias)):
+        ok = np.all(np.isfinite(P.reshape(len(P), -1)), axis=1)
+        e, Pk = err[ok], P[ok]
+        nees = np.einsum("ki,kij,kj->k", e, np.linalg.inv(Pk), e)
+        z = e / np.sqrt(np.diagonal(Pk, axis1=1, axis2=2))
+        names = ("n", "e", "d") if key == "attitude" else ("x", "y", "z")
+        out[f"nees_{key}"] = {"mean": float(nees.mean()), "dof": 3, "in_95": float(np.mean((nees > lo) & (nees < hi))),
+                              "rms_error_over_sigma": {a: float(x) for a, x in
+                                                       zip(names, np.sqrt(np.mean(z**2, axis=0)), strict=True)}}
+    return out
+
+
 def calibrate(scn):
     """Fit the RBF model(s) on the calibration run; returns (models dict, calibration LabRecord)."""
     run, site, cal, comp, imu = scn["run"], scn["site"], scn["calibration"], scn["compensation"], scn["imu"]
@@ -395,8 +417,22 @@ def run_scenario(scn: Scenario, progress=None):
 
         # the datasheet figure a user has: the accelerometer bias temperature coefficient
         tc_a = (float(np.abs(spec.accel_tc_ug_per_c).max()) * UG_TO_MPS2,) * 3 if imu_s["thermal"] else None
+        # and the gyro's: the whole thermal slope for 'ekf', what the RBF leaves (10 %) for 'rbf+ekf'
+        k1 = np.abs(np.asarray(spec.gyro_k1_dph_per_c)) + 2 * 40.0 * np.abs(np.asarray(spec.gyro_k2_dph_per_c2))
+        tc_g = tuple((0.1 if model is not None else 1.0) * k1 * DPH_TO_RPS) if imu_s["thermal"] else None
+        # unmodelled scale factor + misalignment, from the datasheet (the states are optional)
+        sfm = (spec.gyro_misalign_urad * 1e-6 + spec.gyro_sf_ppm * 1e-6) * math.sqrt(2) if imu_s["noise"] else None
+        if use_ekf and scn["ekf"]["scale_factor_states"]:
+            sfm = spec.gyro_misalign_urad * 1e-6 * math.sqrt(2) if imu_s["noise"] else None
+        # the rate (Shupe) term: all of it without a rate input, a tenth with one (per °C/s)
+        kr = np.abs(np.asarray(spec.gyro_kr_dph_per_cpm)) * DPH_TO_RPS * 60.0
+        kr_g = tuple((0.1 if v == "rbf-rate+ekf" else 1.0) * kr) if imu_s["thermal"] else None
+        # a drift at k·dT/dt lasts as long as the temperature keeps moving one way: a chamber ramp, a warm-up
+        tau_T = ((th["high_c"] - th["low_c"]) / th["ramp_cpm"] * 60.0 if th["profile"] == "chamber" else 1200.0)
         ncfg = NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
-                         gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a, **init)
+                         gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a,
+                         gyro_bias_temp_coeff=tc_g, gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
+                         temp_coeff_tau_s=max(600.0, tau_T), **init)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("always", NavigationWarning)
@@ -414,7 +450,7 @@ def run_scenario(scn: Scenario, progress=None):
                 "position_error_m": _stats3(res.pos_err, ("north", "east", "down"))}
         if use_ekf:
             summ["gyro_bias_error_dph"] = _stats3(res.gyro_bias_err / DPH_TO_RPS, ("x", "y", "z"))
-            summ["consistency"] = {"aiding": nav.summary()["aiding"], "nis_monitor": nav.summary()["nis_monitor"]}
+            summ["consistency"] = consistency(nav, res)
         results[v] = VariantResult(v, res.t_s, att_deg, res.pos_err, res.gyro_bias_true / DPH_TO_RPS,
                                    res.gyro_thermal_true / DPH_TO_RPS, res.gyro_bias_est / DPH_TO_RPS, summ,
                                    sigma=res.sigma, solution=nav)

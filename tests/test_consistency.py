@@ -1,0 +1,69 @@
+"""Monte Carlo consistency of the navigator with the full sensor error model (issue #10).
+
+20 seeds of a shipped scenario, shortened; the truth the navigator never sees gives the NEES of
+the attitude (ψ) and gyro-bias blocks after every epoch; the NIS comes from the filter itself.
+Bands: two-sided 95 % of χ²(3·20)/20 for the per-epoch averages.
+"""
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from sim.closedloop import judge
+from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario
+
+RUNS = 20
+
+
+def _campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None):
+    base = load_scenario(SCENARIO_DIR / name).shortened(duration_s=duration_s, calibration_s=calibration_s,
+                                                        imu_rate_hz=imu_rate_hz)
+    cfg = {k: dict(v) for k, v in base.cfg.items()}
+    cfg["compensation"]["variants"] = [variant]
+    if aid_rate_hz:
+        cfg["aiding"]["rate_hz"] = aid_rate_hz
+    from sim.scenario import parse_scenario
+
+    base = parse_scenario(cfg, base.name)
+    nees_a, nees_b, nis, z_a, z_b = [], [], [], [], []
+    for seed in range(RUNS):
+        res = run_scenario(base.with_seed(100 + seed))
+        r = res.records
+        nav = res.variants[variant].solution
+        j = judge(nav, r["trajectory"], r["truth"])
+        ea, eb = j.att_err, j.gyro_bias_est - j.gyro_bias_true
+        nees_a.append(np.einsum("ki,kij,kj->k", ea, np.linalg.inv(nav.P_att), ea))
+        nees_b.append(np.einsum("ki,kij,kj->k", eb, np.linalg.inv(nav.P_gyro_bias), eb))
+        nis.append(nav.nis / nav.nis_dof * 3)  # per 3 degrees of freedom
+        z_a.append(ea / np.sqrt(np.diagonal(nav.P_att, axis1=1, axis2=2)))
+        z_b.append(eb / np.sqrt(np.diagonal(nav.P_gyro_bias, axis1=1, axis2=2)))
+    return (np.mean(nees_a, axis=0), np.mean(nees_b, axis=0), np.mean(nis, axis=0),
+            np.sqrt(np.mean(np.concatenate(z_a) ** 2, axis=0)), np.sqrt(np.mean(np.concatenate(z_b) ** 2, axis=0)))
+
+
+LO, HI = chi2.ppf([0.025, 0.975], 3 * RUNS) / RUNS
+
+
+@pytest.mark.parametrize("variant", ["rbf+ekf", "ekf"])
+def test_land_vehicle_gnss_full_error_model_is_consistent(variant):
+    """Noise, scale factor, misalignment, thermal drift of the navigation preset; GNSS position + velocity."""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", variant, 600.0, 10.0, 1800.0)
+    # the measurements agree with the filter (two NIS of 3 dof per epoch, averaged per 3 dof)
+    ok = np.isfinite(anis)
+    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
+    # never over-confident: ANEES under the upper band on > 90 % of epochs, RMS(error/σ) < 1.5 per state
+    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
+    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+    # and not uselessly timid in attitude: mean ANEES above a third of its dof
+    assert anees_a.mean() > 1.0
+
+
+def test_static_zupt_at_the_imu_rate_is_consistent():
+    """ZUPT at 100 Hz (the IMU rate) on the static warm-up: the covariance is right at any aiding rate."""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("static_warmup_zupt.toml", "rbf+ekf", 150.0, 100.0, 1800.0,
+                                                   aid_rate_hz=100.0)
+    ok = np.isfinite(anis)
+    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
+    assert np.mean(anees_a < HI) > 0.9 and np.mean(anees_b < HI) > 0.9
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
