@@ -410,6 +410,38 @@ class ResidualBiasEKF:
         R = self._sigma3(sigma_mps, "sigma_mps")
         return self._update(np.asarray(v_n_est, float) - np.asarray(v_n_meas, float), self._H_vel, R, "velocity fix")
 
+    def update_body_velocity(self, v_n_est, C_nb_est, v_b_meas, sigma_mps, t_s=None):
+        """Body-frame velocity: non-holonomic constraints (lateral, vertical ≈ 0) and an odometer (forward).
+
+        z = Ĉ_bn v̂_n − v_b,meas over the components of ``v_b_meas`` that are finite. With
+        Ĉ_nb = (I + [ψ×]) C_nb: δv_b = C_bn δv_n + C_bn [v_n×] ψ (Groves §16.4.3).
+
+        Parameters
+        ----------
+        v_n_est : array_like (3,)
+            INS velocity, NED, m/s.
+        C_nb_est : array_like (3, 3)
+            INS attitude.
+        v_b_meas : array_like (3,)
+            Measured body velocity (forward, right, down), m/s; NaN where nothing is measured.
+        sigma_mps : array_like (3,)
+        """
+        self._check_time(t_s, "body velocity")
+        vb = np.asarray(v_b_meas, dtype=float).reshape(3)
+        use = np.isfinite(vb)
+        if not use.any():
+            raise ValueError("body velocity: no component measured")
+        v = np.asarray(v_n_est, dtype=float).reshape(3)
+        C_bn = np.asarray(C_nb_est, dtype=float).reshape(3, 3).T
+        H = np.zeros((3, self.DIM))
+        H[:, 3:6] = C_bn
+        H[:, 6:9] = C_bn @ skew_1(v)
+        sig = np.broadcast_to(np.asarray(sigma_mps, dtype=float), (3,))
+        if np.any(~(sig[use] > 0)) or not np.all(np.isfinite(sig[use])):
+            raise ValueError(f"`sigma_mps` must be positive and finite, got {sigma_mps!r}")
+        z = (C_bn @ v - np.where(use, vb, 0.0))[use]
+        return self._update(z, H[use], np.diag(sig[use] ** 2), "body velocity")
+
     def update_position(self, llh_est, llh_meas, sigma_m, t_s=None):
         """Position fix (as from GNSS): z = r_est − r_meas in NED metres.
 

@@ -29,15 +29,16 @@ from scipy.stats import chi2
 from insthermal import earth
 from insthermal.ekf import EKFConfig, ResidualBiasEKF
 from insthermal.model import ExtrapolationWarning
-from insthermal.records import NavRecord, PositionFixes, VelocityFixes, Zupt, temperature_rate
-from insthermal.rotation import euler_to_quat, quat_to_euler
+from insthermal.records import BodyVelocity, NavRecord, PositionFixes, VelocityFixes, Zupt, temperature_rate
+from insthermal.rotation import euler_to_quat, quat_to_dcm, quat_to_euler
 from insthermal.strapdown import NavState, _mechanize_kernel
 from insthermal.units import DPH_TO_RPS
 
 __all__ = ["NavConfig", "NavSolution", "UpdateLog", "navigate", "NavigationWarning", "AIDING_ORDER"]
 
-AIDING_ORDER = ("position", "velocity", "zupt")
-_DOF = {"position": 3, "velocity": 3, "zupt": 3}
+AIDING_ORDER = ("position", "velocity", "zupt", "nhc")
+_DOF = {"position": 3, "velocity": 3, "zupt": 3, "nhc": 3}
+_AID_TYPES = (PositionFixes, VelocityFixes, Zupt, BodyVelocity)
 
 
 class NavigationWarning(UserWarning):
@@ -164,18 +165,23 @@ class UpdateLog:
     nis: np.ndarray
     skipped: np.ndarray
     dropped: int = 0
+    dofs: np.ndarray = None
 
     @property
     def dof(self):
-        return _DOF[self.kind]
+        """Degrees of freedom of a typical update (the components measured)."""
+        return int(np.median(self.dofs)) if self.dofs is not None and self.dofs.size else _DOF[self.kind]
 
     def stats(self):
-        """Used/skipped counts, mean NIS and the fraction inside its two-sided 95 % χ² band."""
+        """Used/skipped counts, mean NIS (per update and per degree of freedom) and the fraction of NIS inside
+        its two-sided 95 % χ² band."""
         ok = ~self.skipped & np.isfinite(self.nis)
-        lo, hi = chi2.ppf([0.025, 0.975], self.dof)
+        d = np.full(self.nis.size, _DOF[self.kind]) if self.dofs is None else self.dofs
+        lo, hi = chi2.ppf(0.025, d[ok]), chi2.ppf(0.975, d[ok])
         nis = self.nis[ok]
         return {"used": int(ok.sum()), "skipped": int((~ok).sum()), "dropped_outside_record": int(self.dropped),
                 "mean_nis": float(nis.mean()) if nis.size else float("nan"), "nis_dof": self.dof,
+                "mean_nis_per_dof": float((nis / d[ok]).mean()) if nis.size else float("nan"),
                 "nis_in_95": float(np.mean((nis > lo) & (nis < hi))) if nis.size else float("nan")}
 
 
@@ -372,13 +378,14 @@ class NavSolution:
 def _aiding_list(aiding):
     if aiding is None:
         return []
-    if isinstance(aiding, PositionFixes | VelocityFixes | Zupt):
+    if isinstance(aiding, _AID_TYPES):
         aiding = [aiding]
     out = list(aiding)
-    kinds = [a.kind for a in out if isinstance(a, PositionFixes | VelocityFixes | Zupt)]
+    kinds = [a.kind for a in out if isinstance(a, _AID_TYPES)]
     if len(kinds) != len(out):
-        bad = next(a for a in out if not isinstance(a, PositionFixes | VelocityFixes | Zupt))
-        raise ValueError(f"`aiding` items must be PositionFixes, VelocityFixes or Zupt, got {type(bad).__name__}")
+        bad = next(a for a in out if not isinstance(a, _AID_TYPES))
+        raise ValueError(f"`aiding` items must be PositionFixes, VelocityFixes, Zupt or BodyVelocity, got "
+                         f"{type(bad).__name__}")
     if len(set(kinds)) != len(kinds):
         raise ValueError(f"`aiding`: one source per kind, got {kinds}")
     return sorted(out, key=lambda a: AIDING_ORDER.index(a.kind))
@@ -535,7 +542,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     prior_P = np.full((K, dim, dim), np.nan) if cfg.store_prior else None
     prior_b = np.full((K, 3), np.nan) if cfg.store_prior else None
     logs = {k: {"inn": np.full((a.t_s.size, 3), np.nan), "nis": np.full(a.t_s.size, np.nan),
-                "skipped": np.zeros(a.t_s.size, dtype=bool), "epoch": np.full(a.t_s.size, -1)}
+                "skipped": np.zeros(a.t_s.size, dtype=bool), "epoch": np.full(a.t_s.size, -1),
+                "dof": np.full(a.t_s.size, 3)}
             for k, (a, _, _, _) in served.items()}
     # per epoch, the measurement index of each kind (-1: none)
     at_epoch = {}
@@ -668,13 +676,18 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                     u = ekf.update_position(est, a.llh[i], a.sigma_m[i])
                 elif kind == "velocity":
                     u = ekf.update_velocity(s[3:6], a.v_n[i], a.sigma_mps[i])
-                else:
+                elif kind == "zupt":
                     u = ekf.update_zupt(s[3:6] - a.v_n[i], a.sigma_mps[i])
+                else:
+                    u = ekf.update_body_velocity(s[3:6], quat_to_dcm(s[6:10]), a.v_b[i], a.sigma_mps[i])
                 lg = logs[kind]
-                lg["inn"][i], lg["nis"][i], lg["skipped"][i], lg["epoch"][i] = u.innovation, u.nis, u.skipped, k
+                m_u = u.innovation.size
+                lg["inn"][i, :m_u] = u.innovation
+                lg["nis"][i], lg["skipped"][i], lg["epoch"][i] = u.nis, u.skipped, k
+                lg["dof"][i] = m_u
                 if not u.skipped:
                     nis[k] = (0.0 if np.isnan(nis[k]) else nis[k]) + u.nis
-                    nis_dof[k] += _DOF[kind]
+                    nis_dof[k] += m_u
             if had:
                 ekf.correct(s)
             post[k] = s[:10]
@@ -694,7 +707,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         lg = logs[kind]
         used = lg["epoch"] >= 0
         updates[kind] = UpdateLog(kind, a.t_s[used], lg["epoch"][used], lg["inn"][used], lg["nis"][used],
-                                  lg["skipped"][used], int((~used).sum()))
+                                  lg["skipped"][used], int((~used).sum()), lg["dof"][used])
     q = post[:, 6:10]
     sol = NavSolution(t_s=t_s[ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(), q_nb=q.copy(),
                       gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,

@@ -27,47 +27,83 @@ def _finish(fig, path):
     return fig
 
 
-def attitude_errors(series, path=None, unit="arcmin"):
-    """Roll, pitch and yaw errors per variant.
+def attitude_errors(series, path=None, unit="arcmin", title=None, sigma=None):
+    """Roll, pitch and yaw errors per variant (symmetric-log scale, so that ``none`` does not flatten the rest).
 
     Parameters
     ----------
     series : dict of str → (t_s (K,), att_err_deg (K, 3))
     path : str, optional
     unit : {'arcmin', 'deg'}
+    title : str, optional
+    sigma : dict of str → ndarray (K, 3), optional
+        1σ of roll, pitch, yaw in degrees (±3σ bands).
     """
     k = 60.0 if unit == "arcmin" else 1.0
     fig, axes = _figure(3, 1, figsize=(9, 7.5), sharex=True)
-    for name, (t, e) in series.items():
+    sigma = sigma or {}
+    small = []
+    for j, (name, (t, e)) in enumerate(series.items()):
+        st = _style(name, j)
         for i, ax in enumerate(axes):
-            ax.plot(np.asarray(t) / 60.0, np.asarray(e)[:, i] * k, label=name, lw=1.0)
+            y = np.asarray(e)[:, i] * k
+            ax.plot(np.asarray(t) / 60.0, y, label=name, lw=1.0, **st)
+            if name in sigma and np.isfinite(sigma[name][:, i]).any():
+                s3 = 3 * np.asarray(sigma[name])[:, i] * k
+                ax.fill_between(np.asarray(t) / 60.0, -s3, s3, color=st["color"], alpha=0.1, lw=0)
+            if name != "none":
+                small.append(np.nanpercentile(np.abs(y), 50))
+    lin = max(min(small) if small else 1.0, 1e-3)
     for ax, lab in zip(axes, ("roll", "pitch", "yaw"), strict=True):
+        ax.set_yscale("symlog", linthresh=lin)
         ax.set_ylabel(f"{lab} error [{unit}]")
         ax.grid(alpha=0.3)
     axes[0].legend(ncol=len(series), fontsize=8)
     axes[-1].set_xlabel("time [min]")
+    fig.suptitle(title or "attitude errors (symmetric log scale; bands ±3σ of the filter)")
     return _finish(fig, path)
 
 
-def bias_tracking(t_s, truth_dph, estimates, path=None):
-    """True gyro bias against estimates, per axis.
+# one colour and line style per variant, in every figure
+VARIANT_STYLE = {"none": ("#7f7f7f", ":"), "rbf": ("#1f77b4", "--"), "ekf": ("#d62728", "-."),
+                 "rbf+ekf": ("#2ca02c", "-"), "rbf-rate+ekf": ("#9467bd", "-")}
+
+
+def _style(name, i=0):
+    c, ls = VARIANT_STYLE.get(name, (f"C{(i + 5) % 10}", "-"))
+    return {"color": c, "ls": ls}
+
+
+def bias_tracking(t_s, truth_dph, estimates, path=None, sigma=None, title=None, truth_label="true total bias"):
+    """True gyro bias against the total bias each variant removed (f(T) + b̂), per axis, with ±3σ bands.
 
     Parameters
     ----------
     t_s : ndarray (K,)
     truth_dph : ndarray (K, 3)
+        The true total additive bias (turn-on + thermal + instability), deg/h.
     estimates : dict of str → ndarray (K, 3), deg/h
+    path : str, optional
+    sigma : dict of str → ndarray (K, 3), optional
+        The filter's 1σ of its bias estimate, deg/h (bands of ±3σ).
+    title : str, optional
     """
     fig, axes = _figure(3, 1, figsize=(9, 7.5), sharex=True)
     t = np.asarray(t_s) / 60.0
+    sigma = sigma or {}
     for i, ax in enumerate(axes):
-        ax.plot(t, truth_dph[:, i], "k", lw=1.5, label="truth")
-        for name, est in estimates.items():
-            ax.plot(t, est[:, i], lw=1.0, label=name)
+        ax.plot(t, truth_dph[:, i], "k", lw=1.5, label=truth_label)
+        for j, (name, est) in enumerate(estimates.items()):
+            st = _style(name, j)
+            ax.plot(t, est[:, i], lw=1.0, label=name, **st)
+            if name in sigma and np.isfinite(sigma[name][:, i]).any():
+                ax.fill_between(t, est[:, i] - 3 * sigma[name][:, i], est[:, i] + 3 * sigma[name][:, i],
+                                color=st["color"], alpha=0.12, lw=0)
         ax.set_ylabel(f"gyro {'xyz'[i]} bias [deg/h]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, ncol=3)
     axes[-1].set_xlabel("time [min]")
+    fig.suptitle(title or "gyro bias: truth and what each variant removed (f(T) + b̂), bands ±3σ")
     return _finish(fig, path)
 
 

@@ -775,6 +775,61 @@ class Zupt:
         return cls(t, sigma_mps, None, name)
 
 
+@dataclass(frozen=True)
+class BodyVelocity:
+    """Body-frame velocity aiding of a land vehicle: non-holonomic constraints and an odometer.
+
+    Attributes
+    ----------
+    t_s : ndarray, shape (K,)
+    v_b : ndarray, shape (K, 3)
+        Forward (odometer speed), right and down velocity, m/s; NaN where not measured. The
+        constraints are lateral = down = 0 (a wheel does not slip sideways or leave the road).
+    sigma_mps : ndarray, shape (K, 3)
+        1σ: the odometer's, and the constraint's (side slip, suspension), m/s.
+    """
+
+    t_s: np.ndarray
+    v_b: np.ndarray
+    sigma_mps: np.ndarray = None
+    name: str = "NHC/odometer"
+    kind = "nhc"
+
+    def __post_init__(self):
+        t = _check_times(self.t_s, self.name)
+        v = _check_array(self.v_b, (t.size, 3), "v_b", self.name)
+        if not np.isfinite(v).any(axis=1).all():
+            raise ValueError(f"{self.name}: every epoch needs at least one measured component")
+        s = np.asarray(self.sigma_mps, dtype=float)
+        s = np.broadcast_to(s, (t.size, 3)).copy() if s.ndim <= 1 else s
+        if s.shape != (t.size, 3) or np.any(~(s[np.isfinite(v)] > 0)):
+            raise ValueError(f"{self.name}: `sigma_mps` must be positive, shape (3,) or ({t.size}, 3)")
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "v_b", v)
+        object.__setattr__(self, "sigma_mps", s)
+
+    @classmethod
+    def constraints(cls, t_s, sigma_mps=0.05, speed_mps=None, odometer_sigma_mps=None, name="NHC/odometer"):
+        """Lateral and vertical zero velocity at ``t_s``, with the odometer speed where given."""
+        t = np.asarray(t_s, dtype=float)
+        fwd = np.full(t.size, np.nan) if speed_mps is None else np.asarray(speed_mps, dtype=float)
+        v = np.column_stack([fwd, np.zeros(t.size), np.zeros(t.size)])
+        so = np.nan if odometer_sigma_mps is None else odometer_sigma_mps
+        return cls(t, v, np.array([so, sigma_mps, sigma_mps]), name)
+
+
+def read_odometer_csv(path, sigma_mps, nhc_sigma_mps=None):
+    """Odometer speeds ``time_s, speed_mps[, sigma_mps]`` → :class:`BodyVelocity` (+ NHC if its σ is given)."""
+    name = str(path)
+    _, d, _ = read_table_csv(path, ("time_s", "speed_mps"), optional=("sigma_mps",), name=name)
+    t = d["time_s"]
+    so = d.get("sigma_mps", np.full(t.size, float(sigma_mps)))
+    lat = np.zeros(t.size) if nhc_sigma_mps is not None else np.full(t.size, np.nan)
+    v = np.column_stack([d["speed_mps"], lat, lat])
+    sn = np.nan if nhc_sigma_mps is None else float(nhc_sigma_mps)
+    return BodyVelocity(t, v, np.column_stack([so, np.full(t.size, sn), np.full(t.size, sn)]), name)
+
+
 def read_position_csv(path, sigma_m=None):
     """Position fixes: ``time_s, latitude_deg, longitude_deg, height_m[, sigma_m]`` → :class:`PositionFixes`.
 

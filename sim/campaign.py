@@ -142,11 +142,18 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
             _write_csv(fn, cols)
         th = res.thermal
         _write_csv(out / "thermal.csv", {k: th[k] for k in ("t_s", "ambient_c", "housing_c", "coil_c", "sensor_c")})
+        scn = res.scenario
+        what = (f"{scn.name}, seed {scn['run']['seed']}, {scn['imu']['grade']} grade, aiding {scn['aiding']['kind']}"
+                + (" + NHC" if scn["aiding"].get("nhc") else ""))
+        filt = {k: v.solution for k, v in res.variants.items() if v.solution is not None and v.solution.info["filter"]}
         plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()},
-                              out / "attitude_errors.png")
+                              out / "attitude_errors.png", title=f"attitude errors (symmetric log scale; bands ±3σ)\n{what}",
+                              sigma={k: np.degrees(s.sigma_rpy()) for k, s in filt.items()})
         any_v = next(iter(res.variants.values()))
         est = {k: v.gyro_bias_est_dph for k, v in res.variants.items() if k != "none"}
-        plots.bias_tracking(any_v.t_s, any_v.gyro_bias_true_dph, est, out / "gyro_bias.png")
+        plots.bias_tracking(any_v.t_s, any_v.gyro_bias_true_dph, est, out / "gyro_bias.png",
+                            sigma={k: s.sigma[:, 9:12] / DPH_TO_RPS for k, s in filt.items()},
+                            title=f"gyro bias: true total bias and f(T) + b̂ removed (bands ±3σ)\n{what}")
         plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "housing": th["housing_c"],
                                               "coil": th["coil_c"], "sensor reading": th["sensor_c"]},
                                   out / "temperature.png")

@@ -14,7 +14,7 @@ import numpy as np
 
 from insthermal import earth
 from insthermal.navigate import NavConfig, navigate
-from insthermal.records import NavRecord, PositionFixes, VelocityFixes, Zupt
+from insthermal.records import BodyVelocity, NavRecord, PositionFixes, VelocityFixes, Zupt
 from insthermal.rotation import quat_mult, quat_to_euler, rotvec_to_quat, small_angle_error
 
 __all__ = ["ClosedLoopResult", "run_closed_loop", "AIDING_KINDS", "make_imu_record", "make_aiding", "judge",
@@ -138,23 +138,37 @@ def make_imu_record(traj, imu, thermal_sol, temp_reading, epoch_steps, block_s=3
     return rec, TruthSeries((np.arange(K) + 1) * m, b_true, b_therm)
 
 
-def make_aiding(traj, truth, kind, sigma, seed, velocity_sigma=None):
+def make_aiding(traj, truth, kind, sigma, seed, velocity_sigma=None, nhc=False, nhc_sigma=0.05, odometer_sigma=None):
     """Aiding measured from the truth at the epochs, with seeded white noise of the stated σ.
 
     ``zupt``: the residual motion of a parked vehicle (drawn, σ) is what the ZUPT claims to be
     zero; ``position``: fixes; ``gnss``: fixes and velocities (``velocity_sigma``);
     ``velocity``: velocities only.
     """
-    if kind == "none":
-        return []
     rng = np.random.default_rng(seed)
     idx = truth.idx
     K = idx.size
     noise = sigma * rng.standard_normal((K, 3))
     t = idx * traj.dt
-    if kind == "zupt":
-        return [Zupt(t, sigma, v_n=traj.v_n[idx] + noise, name="ZUPT")]
     out = []
+    if nhc or odometer_sigma is not None:
+        # the truth moves along body x: v_b = (speed, 0, 0); the constraints hold within their σ
+        rng_b = np.random.default_rng(np.random.SeedSequence([seed, 77]))
+        from insthermal.rotation import quat_to_dcm
+
+        C = quat_to_dcm(traj.q_nb[idx])
+        vb = np.einsum("kji,kj->ki", C, traj.v_n[idx])
+        meas = vb + rng_b.standard_normal((K, 3)) * np.array([odometer_sigma or 0.0, nhc_sigma, nhc_sigma])
+        if odometer_sigma is None:
+            meas[:, 0] = np.nan
+        if not nhc:
+            meas[:, 1:] = np.nan
+        out.append(BodyVelocity(t, meas, np.array([odometer_sigma or np.nan, nhc_sigma, nhc_sigma]),
+                                name="NHC/odometer"))
+    if kind == "none":
+        return out
+    if kind == "zupt":
+        return out + [Zupt(t, sigma, v_n=traj.v_n[idx] + noise, name="ZUPT")]
     if kind in ("position", "gnss"):
         lat = traj.lat[idx]
         rn, re = np.vectorize(earth.radii)(lat)

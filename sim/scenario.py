@@ -91,6 +91,8 @@ SCHEMA = {
     "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position", "gnss")),
                "rate_hz": (_NUM, False, 1.0, _pos), "sigma": (_NUM, False, None, _pos),
                "velocity_sigma_mps": (_NUM, False, 0.05, _pos),
+               "nhc": (bool, False, False, None), "nhc_sigma_mps": (_NUM, False, 0.05, _pos),
+               "odometer_sigma_mps": (_NUM, False, None, _pos),
                "vertical": (str, False, "free", lambda v: v in ("free", "hold"))},
     "compensation": {"variants": (list, True, None, lambda v: len(v) > 0 and all(x in VARIANTS for x in v)
                                   and len(set(v)) == len(v)),
@@ -197,7 +199,11 @@ def parse_scenario(d, name="scenario"):
     if run["duration_s"] * ar < 2:
         raise ScenarioError(f"{name}: run.duration_s is shorter than two aiding epochs")
     filt = [v for v in out["compensation"]["variants"] if v.endswith("ekf")]
-    if filt and out["aiding"]["kind"] == "none":
+    body = out["aiding"]["nhc"] or out["aiding"]["odometer_sigma_mps"] is not None
+    if body and out["trajectory"]["kind"] != "manoeuvre":
+        raise ScenarioError(f"{name}: aiding.nhc / aiding.odometer_sigma_mps need a moving land vehicle "
+                            "(trajectory.kind = 'manoeuvre')")
+    if filt and out["aiding"]["kind"] == "none" and not body:
         raise ScenarioError(f"{name}: variants {filt} need a filter but aiding.kind = 'none'")
     if out["trajectory"]["kind"] == "manoeuvre" and out["aiding"]["kind"] == "zupt":
         raise ScenarioError(f"{name}: aiding.kind = 'zupt' needs a static trajectory")
@@ -398,7 +404,8 @@ def run_scenario(scn: Scenario, progress=None):
                         gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]))
     m = int(round(run["imu_rate_hz"] / aid["rate_hz"]))
     record, truth = make_imu_record(traj, imu, sol, reading, m, name=f"{scn.name} IMU")
-    aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], run["seed"] + 101, aid["velocity_sigma_mps"])
+    aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], run["seed"] + 101, aid["velocity_sigma_mps"],
+                       nhc=aid["nhc"], nhc_sigma=aid["nhc_sigma_mps"], odometer_sigma=aid["odometer_sigma_mps"])
     init = dict(init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])), init_v_n=tuple(traj.v_n[0]),
                 init_rpy=tuple(initial_rpy(traj)), output_interval_s=m * traj.dt)
     results = {}
