@@ -147,7 +147,8 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
                 + (" + NHC" if scn["aiding"].get("nhc") else ""))
         filt = {k: v.solution for k, v in res.variants.items() if v.solution is not None and v.solution.info["filter"]}
         plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()},
-                              out / "attitude_errors.png", title=f"attitude errors (symmetric log scale; bands ±3σ)\n{what}",
+                              out / "attitude_errors.png",
+                              title=f"attitude errors (symmetric log scale; bands ±3σ)\n{what}",
                               sigma={k: np.degrees(s.sigma_rpy()) for k, s in filt.items()})
         any_v = next(iter(res.variants.values()))
         est = {k: v.gyro_bias_est_dph for k, v in res.variants.items() if k != "none"}

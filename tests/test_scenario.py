@@ -22,8 +22,8 @@ def _yaw_rms(s, v):
 
 def test_shipped_scenarios_parse():
     names = sorted(p.name for p in SCENARIO_DIR.glob("*.toml"))
-    assert names == ["free_inertial.toml", "land_vehicle_gnss.toml", "land_vehicle_position.toml",
-                     "static_warmup_zupt.toml",
+    assert names == ["free_inertial.toml", "land_vehicle_gnss.toml", "land_vehicle_nhc.toml",
+                     "land_vehicle_position.toml", "static_warmup_zupt.toml",
                      "thermal_chamber.toml"]
     for p in SCENARIO_DIR.glob("*.toml"):
         load_scenario(p)
