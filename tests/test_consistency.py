@@ -67,3 +67,32 @@ def test_static_zupt_at_the_imu_rate_is_consistent():
     assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
     assert np.mean(anees_a < HI) > 0.9 and np.mean(anees_b < HI) > 0.9
     assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+
+
+def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
+    """rbf+ekf against ekf, rbf and none with GNSS position + velocity (the shipped scenario at 20 Hz IMU).
+
+    Where rbf+ekf does not beat free-inertial rbf (which starts with an exactly right attitude, and needs
+    no observability), the filter's own σ is the reason: the tilt cannot be known better than the
+    accelerometer bias allows, b/g (25 µg → 0.086′), and the error sits at that σ.
+    """
+    import math
+
+    from insthermal.units import UG_TO_MPS2
+
+    res = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=20))
+    s = res.summary()
+    rms = {v: np.array([s[v]["attitude_error_deg"][a]["rms"] for a in ("roll", "pitch", "yaw")]) for v in s["variants"]}
+    best = res.variants["rbf+ekf"]
+    assert np.all(rms["rbf+ekf"] < rms["ekf"]) and np.all(rms["rbf+ekf"] < rms["none"])
+    assert rms["rbf+ekf"][2] < rms["rbf"][2] and rms["rbf+ekf"][1] < rms["rbf"][1]
+    late = best.t_s > 600.0
+    sig = np.degrees(best.solution.sigma_rpy())[late].mean(axis=0)
+    b_over_g = 25.0 * UG_TO_MPS2 / 9.8
+    # the tilt σ sits at the accelerometer floor, and the error at its σ: no tuning can do better
+    assert np.all(sig[:2] > 0.9 * math.degrees(b_over_g)), sig * 60
+    assert np.all(rms["rbf+ekf"][:2] < 1.2 * sig[:2])
+    # bias error after the first 10 minutes: x, y within 5× the 0.005 °/h instability; z (the axis the
+    # turns rotate about, where the scale factor is not modelled) within 10×
+    err = np.sqrt(np.mean((best.gyro_bias_est_dph - best.gyro_bias_true_dph)[late] ** 2, axis=0))
+    assert np.all(err[:2] <= 5 * 0.005) and err[2] <= 10 * 0.005, err
