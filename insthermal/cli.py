@@ -45,10 +45,17 @@ def _read(path, a):
 
 def build_parser():
     """The argparse parser of the ``insthermal`` command."""
-    p = argparse.ArgumentParser(prog="insthermal", description="FOG temperature compensation (RBF + EKF)")
-    sub = p.add_subparsers(dest="cmd", required=True)
+    from insthermal import __version__
 
-    f = sub.add_parser("fit", help="fit a thermal bias model on one or more records")
+    p = argparse.ArgumentParser(prog="insthermal", description="FOG temperature compensation (RBF + EKF) and a "
+                                "filter-integrated INS. Units at the edges: deg/h, deg, °C, s; SI inside.")
+    p.add_argument("--version", action="version", version=f"insthermal {__version__}")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    D = argparse.ArgumentDefaultsHelpFormatter
+
+    f = sub.add_parser("fit", help="fit a thermal bias model on one or more records", formatter_class=D,
+                       epilog="examples: insthermal fit warmup_20C.csv -o fog.json   (the paper's network)\n"
+                              "          insthermal fit a.csv b.csv -o fog.json --select auto")
     f.add_argument("records", nargs="+", metavar="RECORD.csv")
     f.add_argument("-o", "--output", required=True, metavar="MODEL.json")
     f.add_argument("--method", choices=("uniform", "ols"), default="uniform")
@@ -70,7 +77,8 @@ def build_parser():
     f.add_argument("--folds", type=int, default=5, help="blocks for --select auto on a single record")
     _add_read_opts(f)
 
-    c = sub.add_parser("compensate", help="write a compensated copy of a record")
+    c = sub.add_parser("compensate", help="write a compensated copy of a record", formatter_class=D,
+                       epilog="example: insthermal compensate run.csv -m fog.json -o run_comp.csv")
     c.add_argument("record", metavar="RECORD.csv")
     c.add_argument("-m", "--model", required=True, metavar="MODEL.json")
     c.add_argument("-o", "--output", required=True, metavar="OUT.csv")
@@ -78,15 +86,22 @@ def build_parser():
                    help="compensate a record that already carries bias_x/y/z (its bias columns are replaced)")
     _add_read_opts(c)
 
-    e = sub.add_parser("evaluate", help="drift before/after compensation on a record")
+    e = sub.add_parser("evaluate", help="drift before/after compensation on a record", formatter_class=D,
+                       epilog="example: insthermal evaluate warmup_25C.csv -m fog.json --json")
     e.add_argument("record", metavar="RECORD.csv")
     e.add_argument("-m", "--model", required=True, metavar="MODEL.json")
     e.add_argument("--window-s", type=float, default=60.0, help="averaging window of the drift figures, s")
     e.add_argument("--json", action="store_true", help="machine-readable output")
     _add_read_opts(e)
 
-    sm = sub.add_parser("simulate", help="run a scenario end to end (sim/scenarios/*.toml)")
-    sm.add_argument("scenario", metavar="SCENARIO.toml")
+    sm = sub.add_parser("simulate", help="run a scenario end to end (a file, or a shipped scenario by name)",
+                        formatter_class=D,
+                        epilog="examples: insthermal simulate land_vehicle_gnss -o out\n"
+                               "          insthermal simulate my.toml -o out --set run.duration_s=600 "
+                               "--set imu.grade=tactical\n          insthermal scenarios   (the shipped ones)")
+    sm.add_argument("scenario", metavar="SCENARIO.toml|NAME")
+    sm.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override a scenario key (TOML value syntax; validated like the file); repeatable")
     sm.add_argument("-o", "--output", required=True, metavar="OUTDIR")
     sm.add_argument("--records", action="store_true",
                     help="also write the test run as files (OUTDIR/records: imu.csv, aiding, truth.csv, calibration "
@@ -158,7 +173,9 @@ def build_parser():
     cp.add_argument("truth", metavar="TRUTH.csv")
     cp.add_argument("--json", action="store_true", help="machine-readable output")
 
-    d = sub.add_parser("demo", help="the main job: the default scenario end to end")
+    sub.add_parser("scenarios", help="list the shipped scenarios")
+
+    d = sub.add_parser("demo", help="the main job: the default scenario end to end", formatter_class=D)
     d.add_argument("-o", "--output", default="insthermal-out", metavar="OUTDIR")
     d.add_argument("--paper", action="store_true", help="print the paper reproduction table instead")
     d.add_argument("--seed", type=int, default=None, help="override the scenario seed")
@@ -364,9 +381,23 @@ def _simulate(scn, a):
 
 
 def _cmd_simulate(a):
-    from sim.scenario import load_scenario
+    from sim.scenario import load_scenario, resolve_scenario, with_overrides
 
-    return _simulate(load_scenario(a.scenario), a)
+    scn = load_scenario(resolve_scenario(a.scenario))
+    if a.set:
+        scn = with_overrides(scn, a.set)
+    return _simulate(scn, a)
+
+
+def _cmd_scenarios(a):
+    from sim.scenario import SCENARIO_DIR
+
+    for p in sorted(SCENARIO_DIR.glob("*.toml")):
+        first = next((line.lstrip("# ").strip() for line in p.read_text(encoding="utf-8").splitlines()
+                      if line.startswith("#")), "")
+        print(f"{p.stem:<24} {first}")
+    print(f"(in {SCENARIO_DIR}; run one with: insthermal simulate NAME -o OUTDIR)")
+    return 0
 
 
 def _cmd_demo(a):
@@ -389,7 +420,8 @@ def main(argv=None):
     from insthermal.navcli import cmd_compare, cmd_navigate
 
     cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate,
-            "simulate": _cmd_simulate, "demo": _cmd_demo, "navigate": cmd_navigate, "compare": cmd_compare}
+            "simulate": _cmd_simulate, "demo": _cmd_demo, "navigate": cmd_navigate, "compare": cmd_compare,
+            "scenarios": _cmd_scenarios}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)

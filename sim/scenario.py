@@ -41,6 +41,7 @@ from sim.lab import static_earth_rate_b, synthetic_record
 from sim.thermal import PROFILES, ThermalProfile, sensor_reading, simulate_thermal
 
 __all__ = ["Scenario", "ScenarioError", "load_scenario", "parse_scenario", "run_scenario", "VARIANTS",
+           "resolve_scenario", "with_overrides",
            "SCENARIO_DIR", "ScenarioResult"]
 
 VARIANTS = ("none", "rbf", "ekf", "rbf+ekf", "rbf-rate+ekf")
@@ -214,6 +215,42 @@ def parse_scenario(d, name="scenario"):
     if out["aiding"]["sigma"] is None:
         out["aiding"]["sigma"] = 0.01 if out["aiding"]["kind"] == "zupt" else 0.5
     return Scenario(out, name)
+
+
+def resolve_scenario(name_or_path):
+    """A scenario file path: the given path if it exists, else a shipped scenario by name (with or without .toml)."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    stem = p.name[:-5] if p.name.endswith(".toml") else p.name
+    shipped = SCENARIO_DIR / f"{stem}.toml"
+    if p.parent == Path(".") and shipped.exists():
+        return shipped
+    names = sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
+    near = difflib.get_close_matches(stem, names, n=1)
+    raise ScenarioError(f"{name_or_path}: no such file and no shipped scenario of that name"
+                        + (f"; did you mean {near[0]}?" if near else f" (shipped: {', '.join(names)})"))
+
+
+def with_overrides(scn, assignments):
+    """The scenario with ``section.key=value`` assignments applied (TOML value syntax), validated again."""
+    cfg = {k: dict(v) for k, v in scn.cfg.items()}
+    for item in assignments:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ScenarioError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. run.duration_s=600")
+        key, text = item.split("=", 1)
+        sec, k = key.strip().split(".", 1)
+        try:
+            val = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            val = text.strip()  # a bare word: a string (imu.grade=tactical)
+        if sec not in cfg:
+            near = difflib.get_close_matches(sec, SCHEMA, n=1)
+            raise ScenarioError(f"--set {item!r}: unknown section [{sec}]" + (f"; did you mean [{near[0]}]?" if near
+                                                                              else ""))
+        cfg[sec][k] = val
+    # drop the defaults filled in by the first parse that depend on other keys
+    return parse_scenario(cfg, scn.name + " (with --set)")
 
 
 def load_scenario(path):
