@@ -75,6 +75,11 @@ def build_parser():
                    help="auto: choose the model family per axis by leave-one-run-out (several records) or "
                         "blocked (one record) validation; an axis whose drift does not repeat is not compensated")
     f.add_argument("--folds", type=int, default=5, help="blocks for --select auto on a single record")
+    f.add_argument("--glitch", choices=("exclude", "keep", "error"), default="exclude",
+                   help="temperature jumps (> 1 °C/s) and gyro spikes (> 50 robust σ): reported, and left out of the "
+                        "fit and the calibrated range, kept, or refused")
+    f.add_argument("--max-memory-gb", type=float, default=4.0,
+                   help="refuse a fit whose design matrices would need more than this")
     _add_read_opts(f)
 
     c = sub.add_parser("compensate", help="write a compensated copy of a record", formatter_class=D,
@@ -193,8 +198,17 @@ def _add_campaign_opts(p):
 
 
 def _cmd_fit(a):
+    from insthermal.records import screen_glitches
+
     check_outputs([a.output], a.records)
-    recs = [_read(p, a) for p in a.records]
+    recs = [screen_glitches(_read(p, a), a.glitch) for p in a.records]
+    n = sum(len(r) for r in recs)
+    ncols = (a.centers if a.method == "uniform" else a.max_centers) + len(recs) + 3
+    avg = max(1.0, a.average_s / max(min(float(np.median(np.diff(r.t_s))) for r in recs), 1e-9))
+    need = (n / avg) * ncols * 8 * 6 / 1e9 + n * 8 * 10 / 1e9  # design copies + the records themselves
+    if need > a.max_memory_gb:
+        raise ValueError(f"this fit would need about {need:.1f} GB ({n} samples, {ncols} design columns); "
+                         f"raise --max-memory-gb (now {a.max_memory_gb:g}) or use fewer centres / a longer --average-s")
     robust = None if a.robust == "none" else a.robust
     if a.select == "auto":
         from insthermal.selection import select_model
@@ -283,7 +297,7 @@ def evaluate_record(m, r, window_s=60.0):
     for i, ax in enumerate("xyz"):
         axes[ax] = {
             "compensated": bool(m.enabled_[i]),
-            "model": (m.report["axes"][ax]["family"] if hasattr(m, "report") else
+            "model": (m.report.get("axes", {}).get(ax, {}).get("family", "selected") if hasattr(m, "report") else
                       f"{m.method} {m.nets_[i].centers_.shape[0]} centres, {m.inputs}"),
             "drift_std_before_dph": float(before["std"][i] / k),
             "drift_std_after_dph": float(after["std"][i] / k),
@@ -433,6 +447,14 @@ def main(argv=None):
     except KeyboardInterrupt:
         print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"insthermal {a.cmd}: error: out of memory; use a shorter record, fewer centres or a longer "
+              "--average-s", file=sys.stderr)
+        return 2
+    except Exception as e:  # a bug, not bad input: one line, no traceback, and say so
+        print(f"insthermal {a.cmd}: internal error ({type(e).__name__}: {e}); please report it with the command "
+              "line", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

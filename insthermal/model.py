@@ -430,14 +430,19 @@ class ThermalBiasModel:
             m.y_half_ = np.asarray(nz["y_half"], dtype=float)
             axes = d["axes"]
             metrics = d.get("metrics", {})
-        except (KeyError, TypeError) as e:
-            raise ValueError(f"{where}: missing or malformed field ({e})") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ValueError(f"{where}: missing or malformed field ({type(e).__name__}: {e})") from None
         if m.x_lo_.shape != (d_in,) or m.x_hi_.shape != (d_in,) or m.y_mid_.shape != (3,) or m.y_half_.shape != (3,):
             raise ValueError(f"{where}: normalisation arrays have wrong shapes")
         if not all(np.all(np.isfinite(a)) for a in (m.x_lo_, m.x_hi_, m.y_mid_, m.y_half_)) or np.any(m.y_half_ <= 0):
             raise ValueError(f"{where}: normalisation contains non-finite or non-positive values")
-        if not isinstance(axes, list) or len(axes) != 3:
-            raise ValueError(f"{where}: `axes` must list 3 axes")
+        if np.any(m.x_lo_ > m.x_hi_):
+            raise ValueError(f"{where}: normalisation x_lo {m.x_lo_.tolist()} above x_hi {m.x_hi_.tolist()}")
+        if not isinstance(axes, list) or len(axes) != 3 or not all(isinstance(a, dict) for a in axes):
+            raise ValueError(f"{where}: `axes` must list 3 axis objects")
+        for i, a in enumerate(axes):
+            if "enabled" in a and not isinstance(a["enabled"], bool):
+                raise ValueError(f"{where}: axis {i} `enabled` must be true or false, got {a['enabled']!r}")
         m.nets_ = []
         for i, a in enumerate(axes):
             net = RBFNetwork.from_dict(a.get("network", {}), where=f"{where}: axis {i}")
@@ -445,11 +450,25 @@ class ThermalBiasModel:
                 raise ValueError(f"{where}: axis {i} network has {net.n_inputs_} inputs, expected {d_in}")
             m.nets_.append(net)
         m.enabled_ = np.array([bool(a.get("enabled", True)) for a in axes])
-        m.train_nmse_ = np.asarray(metrics.get("train_nmse", [math.nan] * 3), dtype=float)
-        m.downweighted_ = np.asarray(metrics.get("downweighted", [0, 0, 0]), dtype=int)
+        if not isinstance(metrics, dict):
+            raise ValueError(f"{where}: `metrics` must be a JSON object")
+        prov = d.get("provenance", {})
+        if not isinstance(prov, dict):
+            raise ValueError(f"{where}: `provenance` must be a JSON object")
+        try:
+            nm = metrics.get("train_nmse", [math.nan] * 3)
+            dw = metrics.get("downweighted", [0, 0, 0])
+            if not (isinstance(nm, list) and len(nm) == 3 and all(x is None or isinstance(x, int | float) for x in nm)):
+                raise TypeError("`metrics.train_nmse` must be 3 numbers")
+            if not (isinstance(dw, list) and len(dw) == 3 and all(isinstance(x, int) for x in dw)):
+                raise TypeError("`metrics.downweighted` must be 3 integers")
+            m.train_nmse_ = np.array([math.nan if x is None else x for x in nm], dtype=float)
+            m.downweighted_ = np.asarray(dw, dtype=int)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{where}: {e}") from None
         m.selection_ = d.get("selection")
-        m.provenance_ = d.get("provenance", {})
-        m.reference_ = m.provenance_.get("reference", "run-mean")
+        m.provenance_ = prov
+        m.reference_ = prov.get("reference", "run-mean")
         return m
 
     @classmethod

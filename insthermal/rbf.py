@@ -195,6 +195,10 @@ def _thin_candidates(x, max_candidates):
     return x[idx].copy()
 
 
+MAX_CENTERS_FILE = 10_000
+"""Largest number of centres a model file may hold (a fit with more is not a temperature model)."""
+
+
 class RBFNetwork:
     """Gaussian RBF network on normalised inputs.
 
@@ -419,6 +423,13 @@ class RBFNetwork:
     @classmethod
     def from_dict(cls, d, where="network"):
         """Rebuild a fitted network from :meth:`to_dict` output, validating every field."""
+        if not isinstance(d, dict):
+            raise ValueError(f"{where}: `network` must be a JSON object, got {type(d).__name__}")
+        for k in ("centers", "widths", "weights", "affine"):
+            if k in d and not isinstance(d[k], list):
+                raise ValueError(f"{where}: `{k}` must be a list of numbers, got {type(d[k]).__name__}")
+        if "bias" in d and (isinstance(d["bias"], bool) or not isinstance(d["bias"], int | float)):
+            raise ValueError(f"{where}: `bias` must be a number, got {d['bias']!r}")
         try:
             a = np.asarray(d["affine"], dtype=float)
             c = np.asarray(d["centers"], dtype=float).reshape(-1, a.size)
@@ -428,8 +439,8 @@ class RBFNetwork:
             go = np.asarray(d.get("group_offsets", [b]), dtype=float)
             err = np.asarray(d.get("err", []), dtype=float)
             method = str(d["method"])
-        except (KeyError, TypeError, ValueError) as e:
-            raise ValueError(f"{where}: missing or malformed field ({e})") from None
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
+            raise ValueError(f"{where}: missing or malformed field ({type(e).__name__}: {e})") from None
         if c.ndim != 2 or w.shape != (c.shape[0],) or wt.shape != (c.shape[0],) or a.shape != (c.shape[1],):
             raise ValueError(
                 f"{where}: inconsistent shapes centers {c.shape}, widths {w.shape}, "
@@ -437,8 +448,16 @@ class RBFNetwork:
             )
         if not all(np.all(np.isfinite(v)) for v in (c, w, wt, a, go)) or not np.isfinite(b):
             raise ValueError(f"{where}: non-finite numbers")
-        if np.any(w <= 0):
-            raise ValueError(f"{where}: widths must be positive")
+        if c.shape[0] > MAX_CENTERS_FILE:
+            raise ValueError(f"{where}: {c.shape[0]} centres; a model file holds at most {MAX_CENTERS_FILE}")
+        if np.any(w < 1e-6):
+            raise ValueError(f"{where}: widths must be at least 1e-6 (normalised input units), smallest is "
+                             f"{float(w.min())!r}")
+        big = max(float(np.abs(wt).max(initial=0.0)), float(np.abs(a).max(initial=0.0)), abs(b),
+                  float(np.abs(go).max(initial=0.0)))
+        if big > 1e9:
+            raise ValueError(f"{where}: a weight of magnitude {big:.3g} (normalised units, at most 1e9): not a model "
+                             "insthermal fits")
         net = cls(method=method, n_centers=c.shape[0], affine=bool(np.any(a != 0)))
         net.centers_, net.widths_, net.weights_, net.affine_ = c, w, wt, a
         net.bias_, net.group_offsets_, net.err_ = b, go, err

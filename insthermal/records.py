@@ -1120,3 +1120,85 @@ def rewrite_record_csv(src, dst, keep, replace, added):
                 raise ValueError(f"{name}: {j} data rows written, {K} expected; the file changed while being read")
 
         atomic_write(dst, write)
+
+
+GLITCH_POLICIES = ("exclude", "keep", "error")
+
+
+def find_glitches(t_s, temp_c, gyro, max_temp_rate_cps=1.0, spike_sigma=50.0, block=64):
+    """Samples no physical thermal record can hold: temperature jumps and gyro spikes.
+
+    - a temperature jump: |ΔT|/Δt above ``max_temp_rate_cps`` (°C/s) to the previous *and* the next
+      sample (a housing does not move by 1 °C in a second; a step that stays is a level change, kept);
+    - a gyro spike: a sample further than ``spike_sigma`` robust σ (1.4826·MAD of the deviations) from
+      the median of its block of ``block`` samples, per axis.
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+    temp_c : ndarray, shape (N,)
+    gyro : ndarray, shape (N, 3)
+        Any unit (only compared with itself).
+
+    Returns
+    -------
+    temp_bad, gyro_bad : ndarray of bool, shape (N,)
+    """
+    t = np.asarray(t_s, dtype=float)
+    T = np.asarray(temp_c, dtype=float)
+    g = np.asarray(gyro, dtype=float)
+    n = t.size
+    temp_bad = np.zeros(n, dtype=bool)
+    if n >= 3:
+        # the sensor holds its value between updates: compare with the neighbouring *different* readings
+        rate = np.abs(np.diff(T)) / np.maximum(np.diff(t), 1e-12)
+        jump = rate > max_temp_rate_cps
+        pre = np.r_[False, jump]
+        post = np.r_[jump, False]
+        # a glitch run: entered by a jump and left by one, within 60 s
+        idx = np.flatnonzero(pre)
+        for i in idx:
+            j = np.searchsorted(t, t[i] + 60.0)
+            out = np.flatnonzero(post[i:j])
+            if out.size:
+                temp_bad[i:i + out[0] + 1] = True
+    gyro_bad = np.zeros(n, dtype=bool)
+    m = (n // block) * block
+    if m >= block:
+        gb = g[:m].reshape(-1, block, 3)
+        dev = np.abs(gb - np.median(gb, axis=1, keepdims=True)).reshape(-1, 3)
+        s = 1.4826 * np.median(dev, axis=0)
+        s = np.where(s > 0, s, np.inf)
+        gyro_bad[:m] = np.any(dev > spike_sigma * s, axis=1)
+    return temp_bad, gyro_bad
+
+
+def screen_glitches(record, policy="exclude", **kw):
+    """Apply :func:`find_glitches` to a record: report (warning), drop or refuse.
+
+    Returns
+    -------
+    ThermalRecord
+        The record without the glitch samples (``exclude``), or unchanged (``keep``).
+    """
+    if policy not in GLITCH_POLICIES:
+        raise ValueError(f"`glitch` must be one of {', '.join(GLITCH_POLICIES)}, got {policy!r}")
+    tb, gb = find_glitches(record.t_s, record.temp_c, record.gyro, **kw)
+    bad = tb | gb
+    if not bad.any():
+        return record
+    parts = []
+    if tb.any():
+        parts.append(f"{int(tb.sum())} temperature sample(s) jumping faster than {kw.get('max_temp_rate_cps', 1.0):g} "
+                     f"°C/s (rows {_runs(np.flatnonzero(tb) + 2)})")
+    if gb.any():
+        parts.append(f"{int(gb.sum())} gyro spike(s) beyond {kw.get('spike_sigma', 50.0):g} robust σ "
+                     f"(rows {_runs(np.flatnonzero(gb) + 2)})")
+    msg = f"{record.name}: glitches: " + "; ".join(parts)
+    if policy == "error":
+        raise ValueError(msg + " (--glitch keep to use them, exclude to drop them)")
+    if policy == "keep":
+        warnings.warn(msg + "; kept (--glitch keep)", RecordWarning, stacklevel=2)
+        return record
+    warnings.warn(msg + "; left out of the fit and the calibrated range", RecordWarning, stacklevel=2)
+    return record.select(~bad)

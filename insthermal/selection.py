@@ -185,7 +185,10 @@ class SelectedModel:
             raise ValueError(f"{where}: `axes` must list 3 axes")
         models = [None if a is None else ThermalBiasModel.from_dict(a, where=f"{where}: axis {i}")
                   for i, a in enumerate(axes)]
-        return cls(models, d.get("report", {}))
+        rep = d.get("report", {})
+        if not isinstance(rep, dict) or not isinstance(rep.get("axes", {}), dict):
+            raise ValueError(f"{where}: `report` must be a JSON object with an `axes` object")
+        return cls(models, rep)
 
 
 def load_model(path):

@@ -70,8 +70,8 @@ def _vec3(v):
 
 
 SCHEMA = {
-    "run": {"duration_s": (_NUM, True, None, _pos), "imu_rate_hz": (_NUM, True, None, _pos),
-            "seed": (int, False, 0, _nonneg)},
+    "run": {"duration_s": (_NUM, True, None, _pos), "imu_rate_hz": (_NUM, True, None, lambda v: 0 < v <= 10000),
+            "seed": (int, False, 0, _nonneg), "max_memory_gb": (_NUM, False, 8.0, _pos)},
     "site": {"latitude_deg": (_NUM, True, None, lambda v: abs(v) < 89.0), "longitude_deg": (_NUM, False, 0.0,
              lambda v: -360 <= v <= 360), "height_m": (_NUM, False, 0.0, lambda v: -1000 <= v <= 20000)},
     "trajectory": {"kind": (str, True, None, lambda v: v in ("static", "manoeuvre")),
@@ -108,6 +108,21 @@ SCHEMA = {
             "scale_factor_states": (bool, False, False, None)},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
+# what a check accepts, said in its error message
+_ALLOWED = {
+    ("run", "duration_s"): "a positive number of seconds", ("run", "imu_rate_hz"): "0 < rate ≤ 10000 Hz",
+    ("run", "seed"): "a non-negative integer", ("run", "max_memory_gb"): "a positive number",
+    ("site", "latitude_deg"): "|latitude| < 89°", ("site", "longitude_deg"): "−360…360°",
+    ("site", "height_m"): "−1000…20000 m", ("trajectory", "kind"): "'static' or 'manoeuvre'",
+    ("trajectory", "segments"): "'land_vehicle' or 'turntable'", ("trajectory", "heading_deg"): "−360…360°",
+    ("imu", "grade"): "one of " + ", ".join(repr(p) for p in PRESETS),
+    ("thermal", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES), ("thermal", "ambient_c"): "−60…90 °C",
+    ("calibration", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES),
+    ("calibration", "ambient_c"): "−60…90 °C", ("calibration", "reference"): "'earth-rate' or 'mean'",
+    ("aiding", "kind"): "'none', 'zupt', 'position' or 'gnss'", ("aiding", "vertical"): "'free' or 'hold'",
+    ("compensation", "variants"): "distinct names from " + ", ".join(repr(v) for v in VARIANTS),
+    ("compensation", "method"): "'uniform' or 'ols'", ("compensation", "rho"): "0 < rho < 1",
+}
 _HINT = {
     "run": "duration_s, imu_rate_hz, seed", "thermal": "profile, ambient_c",
     "calibration": "duration_s, profile, ambient_c",
@@ -185,7 +200,9 @@ def parse_scenario(d, name="scenario"):
             if isinstance(v, float) and not math.isfinite(v):
                 raise ScenarioError(f"{name}: {sec}.{k} must be finite, got {v!r}")
             if check is not None and not check(v):
-                raise ScenarioError(f"{name}: {sec}.{k} = {v!r} is not a possible value")
+                allowed = _ALLOWED.get((sec, k))
+                raise ScenarioError(f"{name}: {sec}.{k} = {v!r} is not a possible value"
+                                    + (f"; expected {allowed}" if allowed else ""))
             sec_out[k] = float(v) if isinstance(typ, tuple) else v
         out[sec] = sec_out
     # cross-field checks
@@ -193,6 +210,20 @@ def parse_scenario(d, name="scenario"):
     n = run["duration_s"] * run["imu_rate_hz"]
     if abs(n - round(n)) > 1e-6:
         raise ScenarioError(f"{name}: run.duration_s × run.imu_rate_hz must be a whole number of samples")
+    # what the run would hold: the IMU record (≈ 8 doubles a sample), truth and temporaries, checked before any work
+    cal = out["calibration"]
+    need = (n * 160 + cal["duration_s"] * run["imu_rate_hz"] * 120) / 1e9
+    if need > run["max_memory_gb"]:
+        raise ScenarioError(f"{name}: this run would need about {need:.1f} GB ({n:.3g} IMU samples, a "
+                            f"{cal['duration_s']:g} s calibration at {run['imu_rate_hz']:g} Hz); raise "
+                            f"run.max_memory_gb (now {run['max_memory_gb']:g}) or shorten it")
+    rbf = [v for v in out["compensation"]["variants"] if v.startswith("rbf")]
+    if rbf and cal["duration_s"] < 600.0:
+        raise ScenarioError(f"{name}: calibration.duration_s = {cal['duration_s']:g} s is too short to calibrate "
+                            f"the variants {rbf} (at least 600 s of warm-up or chamber data)")
+    if rbf and run["duration_s"] < 120.0:
+        raise ScenarioError(f"{name}: run.duration_s = {run['duration_s']:g} s is too short to judge a thermal "
+                            "model (its drift is measured in 60 s averages: at least 120 s)")
     ar = out["aiding"]["rate_hz"]
     if abs(run["imu_rate_hz"] / ar - round(run["imu_rate_hz"] / ar)) > 1e-9:
         raise ScenarioError(f"{name}: run.imu_rate_hz ({run['imu_rate_hz']:g}) must be a multiple of aiding.rate_hz "
