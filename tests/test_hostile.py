@@ -15,7 +15,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from insthermal.cli import main
-from insthermal.model import ThermalBiasModel
 from insthermal.records import ThermalRecord, write_record_csv
 from sim.scenario import SCENARIO_DIR, ScenarioError, parse_scenario
 
