@@ -78,6 +78,8 @@ def build_parser():
     f.add_argument("--glitch", choices=("exclude", "keep", "error"), default="exclude",
                    help="temperature jumps (> 1 °C/s) and gyro spikes (> 50 robust σ): reported, and left out of the "
                         "fit and the calibrated range, kept, or refused")
+    f.add_argument("--plot", default=None, metavar="DIR",
+                   help="write the bias–temperature map and the residual against temperature into DIR")
     f.add_argument("--max-memory-gb", type=float, default=4.0,
                    help="refuse a fit whose design matrices would need more than this")
     _add_read_opts(f)
@@ -97,6 +99,9 @@ def build_parser():
     e.add_argument("-m", "--model", required=True, metavar="MODEL.json")
     e.add_argument("--window-s", type=float, default=60.0, help="averaging window of the drift figures, s")
     e.add_argument("--json", action="store_true", help="machine-readable output")
+    e.add_argument("--plot", default=None, metavar="DIR",
+                   help="write the bias–temperature map with this record, the drift and Allan deviation before/after "
+                        "and the residual against temperature into DIR")
     _add_read_opts(e)
 
     sm = sub.add_parser("simulate", help="run a scenario end to end (a file, or a shipped scenario by name)",
@@ -221,8 +226,14 @@ def _cmd_fit(a):
             raise ValueError(f"{', '.join(fixed)} cannot be combined with --select auto, which chooses the family "
                              "per axis")
 
+        if a.plot:
+            from insthermal.records import check_output_dir
+
+            check_output_dir(a.plot)
         m = select_model(recs, folds=a.folds, average_s=a.average_s, robust=robust, median_window=a.median_window)
         m.save(a.output)
+        if a.plot:
+            _fit_plots(m, recs, a.plot)
         rep = m.report
         print(f"model selection ({rep['validation']}, {rep['runs']} record(s)); {rep['score']}:")
         for ax, r in rep["axes"].items():
@@ -235,8 +246,14 @@ def _cmd_fit(a):
                          max_centers=a.max_centers, inputs=a.inputs, affine=a.affine,
                          average_s=a.average_s, extrapolation=a.extrapolation,
                          robust=robust, median_window=a.median_window)
+    if a.plot:
+        from insthermal.records import check_output_dir
+
+        check_output_dir(a.plot)
     m.fit(recs)
     m.save(a.output)
+    if a.plot:
+        _fit_plots(m, recs, a.plot)
     ncent = [n.centers_.shape[0] for n in m.nets_]
     print(f"fitted {len(recs)} record(s), {m.provenance_['averaged_samples']} averaged samples; "
           f"temperature range {m.x_lo_[0]:.2f}–{m.x_hi_[0]:.2f} °C")
@@ -247,12 +264,32 @@ def _cmd_fit(a):
     return 0
 
 
-def _predict(m, r):
+def _fit_plots(m, recs, outdir):
+    from insthermal import plots
+    from insthermal.records import staged_output_dir
+
+    with staged_output_dir(outdir) as d:
+        names = ", ".join(r.name for r in recs)
+        plots.bias_temperature_map(m, recs, d / "bias_temperature.png",
+                                   title=f"bias against temperature — fitted on {names}")
+        T = np.concatenate([r.temp_c for r in recs])
+        res = np.vstack([_level_free(r.gyro - _predict(m, r, quiet=True)[0]) for r in recs])
+        plots.residual_vs_temperature(T, res / gyro_unit_factor("deg/h"), d / "residual_temperature.png",
+                                      calibrated=(float(m.x_lo_[0]), float(m.x_hi_[0])))
+    print(f"wrote {outdir}/bias_temperature.png, residual_temperature.png")
+
+
+def _level_free(x):
+    return x - x.mean(axis=0)
+
+
+def _predict(m, r, quiet=False):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ExtrapolationWarning)
         bias, flags = m.predict(r.temp_c, r.t_s, return_extrapolated=True)
-    for w in caught:
-        print(f"warning: {w.message}", file=sys.stderr)
+    if not quiet:
+        for w in caught:
+            print(f"warning: {w.message}", file=sys.stderr)
     return bias, flags
 
 
@@ -318,9 +355,15 @@ def evaluate_record(m, r, window_s=60.0):
 
 
 def _cmd_evaluate(a):
+    if a.plot:
+        from insthermal.records import check_output_dir
+
+        check_output_dir(a.plot)
     m = load_model(a.model)
     r = _read(a.record, a)
     rep = evaluate_record(m, r, a.window_s)
+    if a.plot:
+        _evaluate_plots(m, r, a.plot, a.window_s)
     if a.json:
         print(json.dumps(rep, indent=1))
         return 0
@@ -334,6 +377,28 @@ def _cmd_evaluate(a):
         print(f"{ax:<5}{v['drift_std_before_dph']:>12.4f}{v['drift_std_after_dph']:>11.4f}"
               f"{v['drift_p2p_before_dph']:>12.4f}{v['drift_p2p_after_dph']:>11.4f}{v['reduction']:>10.1f}×{note}")
     return 0
+
+
+def _evaluate_plots(m, r, outdir, window_s):
+    from insthermal import plots
+    from insthermal.metrics import window_average
+    from insthermal.records import staged_output_dir
+
+    k = gyro_unit_factor("deg/h")
+    bias, _ = _predict(m, r, quiet=True)
+    with staged_output_dir(outdir) as d:
+        plots.bias_temperature_map(m, [], d / "bias_temperature.png", test=r,
+                                   title=f"bias against temperature — {r.name} (grey) against the fitted curve")
+        plots.drift_before_after(r.t_s, r.gyro / k, (r.gyro - bias) / k, window_s, d / "drift.png",
+                                 title=f"{r.name}: {window_s:g} s averages before and after compensation")
+        # Allan deviation on 1 s averages (a long record at 1 kHz would take long and tell nothing more)
+        w1 = window_average(r.t_s, r.gyro / k, 1.0)
+        w2 = window_average(r.t_s, (r.gyro - bias) / k, 1.0)
+        if w1.shape[0] >= 20:
+            plots.allan_before_after(w1, w2, 1.0, d / "allan.png")
+        plots.residual_vs_temperature(r.temp_c, _level_free(r.gyro - bias) / k, d / "residual_temperature.png",
+                                      calibrated=(float(m.x_lo_[0]), float(m.x_hi_[0])))
+    print(f"wrote {outdir}/bias_temperature.png, drift.png, allan.png, residual_temperature.png", file=sys.stderr)
 
 
 def _table(summary):
@@ -416,9 +481,14 @@ def _cmd_scenarios(a):
 
 def _cmd_demo(a):
     if a.paper:
-        from sim.paper import format_paper_table, reproduce_paper
+        from insthermal.records import check_output_dir
+        from sim.paper import format_paper_table, reproduce_paper, write_paper_outputs
 
-        print(format_paper_table(reproduce_paper(seed=1 if a.seed is None else a.seed)))
+        check_output_dir(a.output)
+        res = reproduce_paper(seed=1 if a.seed is None else a.seed)
+        print(format_paper_table(res))
+        write_paper_outputs(res, a.output)
+        print(f"wrote {a.output}/paper.json and the paper's Fig. 2–5 analogues (paper_fig*.png)")
         return 0
     from sim.scenario import SCENARIO_DIR, load_scenario
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["navigation_solution",
+__all__ = ["navigation_solution", "bias_temperature_map", "drift_before_after", "allan_before_after",
+           "residual_vs_temperature", "position_errors", "trajectory_ne", "campaign_metrics", "VARIANT_STYLE",
            "attitude_errors", "bias_tracking", "temperature_profile", "campaign_spread", "before_after"]
 
 
@@ -190,4 +191,205 @@ def navigation_solution(sol, path=None):
     fig.suptitle(f"{sol.info.get('name', 'solution')}: {'filtered' if sol.info.get('filter') else 'free inertial'}")
     for ax in axes:
         ax.grid(alpha=0.3)
+    return _finish(fig, path)
+
+
+def _thermal_samples(model, record, average_s=None):
+    """1 s (model.average_s) averages of a record: time, temperature, rate and the bias target in deg/h,
+    each run's level removed (the model predicts the drift relative to each run's level)."""
+    from insthermal.records import block_average, temperature_rate
+    from insthermal.units import DPH_TO_RPS
+
+    avg = model.average_s if average_s is None else average_s
+    t, T, g = block_average(record.t_s, record.temp_c, record.gyro, avg)
+    rate = temperature_rate(t, T)
+    return t, T, rate, g / DPH_TO_RPS
+
+
+def bias_temperature_map(model, records, path=None, title=None, test=None):
+    """The figure a thermal engineer reads first: gyro bias against temperature, one panel per axis.
+
+    Calibration samples (averaged as for the fit; heating red, cooling blue, so that hysteresis shows),
+    the fitted curve across and beyond the calibrated range (shaded), the extrapolation on each side
+    drawn dashed; optionally a test record's samples in grey.
+
+    Parameters
+    ----------
+    model : ThermalBiasModel or SelectedModel
+    records : sequence of ThermalRecord
+        The calibration runs.
+    path : str, optional
+    title : str, optional
+    test : ThermalRecord, optional
+    """
+    import warnings as _w
+
+    from insthermal.model import ExtrapolationWarning
+    from insthermal.units import DPH_TO_RPS
+
+    recs = list(records) if isinstance(records, list | tuple) else [records]
+    fig, axes = _figure(1, 3, figsize=(13, 4.2))
+    lo, hi = float(model.x_lo_[0]), float(model.x_hi_[0])
+    span = hi - lo
+    allT = [r.temp_c for r in recs] + ([test.temp_c] if test is not None else [])
+    gl = min(lo - 0.15 * span, min(float(x.min()) for x in allT))
+    gh = max(hi + 0.15 * span, max(float(x.max()) for x in allT))
+    grid = np.linspace(gl, gh, 400)
+    avg = getattr(model, "average_s", 1.0)
+    with _w.catch_warnings():
+        _w.simplefilter("ignore", ExtrapolationWarning)
+        uses_rate = getattr(model, "uses_rate", False)
+        curve = model.predict(grid, temp_rate_cps=np.zeros_like(grid)) if uses_rate else model.predict(grid)
+        curve = curve / DPH_TO_RPS
+        samples = []
+        for r in recs:
+            t, T, rate, g = _thermal_samples(model, r, avg)
+            pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
+            # each run's level is its own (turn-on bias): align the samples to the curve on that run
+            samples.append((T, rate, g - (g - pred).mean(axis=0)))
+        if test is not None:
+            t, T, rate, g = _thermal_samples(model, test, avg)
+            pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
+            test_s = (T, g - (g - pred).mean(axis=0))
+    inside = (grid >= lo) & (grid <= hi)
+    for i, ax in enumerate(axes):
+        ax.axvspan(lo, hi, color="#2ca02c", alpha=0.07, lw=0, label=f"calibrated {lo:.1f}–{hi:.1f} °C")
+        for T, rate, g in samples:
+            heat = rate >= 0
+            ax.plot(T[heat], g[heat, i], ".", ms=2, color="#d62728", alpha=0.35)
+            ax.plot(T[~heat], g[~heat, i], ".", ms=2, color="#1f77b4", alpha=0.35)
+        if test is not None:
+            ax.plot(test_s[0], test_s[1][:, i], ".", ms=2, color="0.5", alpha=0.3)
+        ax.plot(grid[inside], curve[inside, i], "k", lw=1.8, label="fitted f(T)")
+        for side in (grid < lo, grid > hi):
+            ax.plot(grid[side], curve[side, i], "k--", lw=1.2)
+        enabled = bool(np.asarray(getattr(model, "enabled_", [True] * 3))[i])
+        ax.set_title(f"gyro {'xyz'[i]}" + ("" if enabled else " (not compensated)"), fontsize=10)
+        ax.set_xlabel("temperature [°C]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("bias, each run's level removed [deg/h]")
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="#d62728", marker=".", ls="", label="heating (dT/dt ≥ 0)"),
+               Line2D([], [], color="#1f77b4", marker=".", ls="", label="cooling"),
+               Line2D([], [], color="k", label="fitted f(T)"),
+               Line2D([], [], color="k", ls="--", label="extrapolation")]
+    if test is not None:
+        handles.append(Line2D([], [], color="0.5", marker=".", ls="", label="test record"))
+    axes[2].legend(handles=handles, fontsize=8, loc="best")
+    fig.suptitle(title or f"bias against temperature ({avg:g} s averages); shaded: the calibrated range")
+    return _finish(fig, path)
+
+
+def drift_before_after(t_s, before_dph, after_dph, window_s=60.0, path=None, title=None):
+    """The drift a user sees: ``window_s`` averages of the gyro before and after compensation, per axis."""
+    from insthermal.metrics import window_average
+
+    t = np.asarray(t_s, dtype=float)
+    wb = window_average(t, np.asarray(before_dph), window_s)
+    wa = window_average(t, np.asarray(after_dph), window_s)
+    tw = (np.arange(wb.shape[0]) + 0.5) * window_s / 60.0
+    fig, axes = _figure(3, 1, figsize=(9, 7), sharex=True)
+    for i, ax in enumerate(axes):
+        ax.plot(tw, wb[:, i] - wb[:, i].mean(), color="#7f7f7f", lw=1.2, label="before (raw)")
+        ax.plot(tw, wa[:, i] - wa[:, i].mean(), color="#1f77b4", lw=1.2, label="after W = ω − f(T)")
+        ax.set_ylabel(f"gyro {'xyz'[i]} [deg/h]")
+        ax.grid(alpha=0.3)
+        red = np.std(wb[:, i]) / max(np.std(wa[:, i]), 1e-300)
+        ax.text(0.99, 0.05, f"std {np.std(wb[:, i]):.3g} → {np.std(wa[:, i]):.3g} deg/h ({red:.1f}×)",
+                transform=ax.transAxes, ha="right", fontsize=8)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time [min]")
+    fig.suptitle(title or f"drift: {window_s:g} s averages, each curve's mean removed")
+    return _finish(fig, path)
+
+
+def allan_before_after(before_dph, after_dph, rate_hz, path=None, title=None):
+    """Overlapping Allan deviation of each axis before and after compensation (allantools)."""
+    from insthermal.metrics import allan_deviation
+
+    fig, ax = _figure(figsize=(7, 4.5))
+    for i in range(3):
+        c = f"C{i}"
+        tb, ab = allan_deviation(np.asarray(before_dph)[:, i], rate_hz)
+        ta, aa = allan_deviation(np.asarray(after_dph)[:, i], rate_hz)
+        ax.loglog(tb, ab, color=c, ls=":", lw=1.2, label=f"{'xyz'[i]} before")
+        ax.loglog(ta, aa, color=c, lw=1.5, label=f"{'xyz'[i]} after")
+    ax.set_xlabel("averaging time τ [s]")
+    ax.set_ylabel("Allan deviation [deg/h]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8, ncol=2)
+    fig.suptitle(title or "Allan deviation before and after compensation: the thermal ramp is the τ^{+1} rise")
+    return _finish(fig, path)
+
+
+def residual_vs_temperature(temp_c, residual_dph, path=None, title=None, calibrated=None):
+    """What the model leaves, against temperature, per axis (a pattern here is a model that misses)."""
+    fig, axes = _figure(1, 3, figsize=(13, 3.8), sharey=True)
+    T = np.asarray(temp_c, dtype=float)
+    for i, ax in enumerate(axes):
+        if calibrated is not None:
+            ax.axvspan(*calibrated, color="#2ca02c", alpha=0.07, lw=0)
+        ax.plot(T, np.asarray(residual_dph)[:, i], ".", ms=2, alpha=0.4)
+        ax.axhline(0, color="k", lw=0.8)
+        ax.set_xlabel("temperature [°C]")
+        ax.set_title(f"gyro {'xyz'[i]}", fontsize=10)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("residual ω − f(T), level removed [deg/h]")
+    fig.suptitle(title or "residual against temperature (shaded: the calibrated range)")
+    return _finish(fig, path)
+
+
+def position_errors(series, path=None, title=None, sigma=None):
+    """North, east, down position errors per variant (symmetric log), with ±3σ where given (m)."""
+    fig, axes = _figure(3, 1, figsize=(9, 7), sharex=True)
+    sigma = sigma or {}
+    for j, (name, (t, e)) in enumerate(series.items()):
+        st = _style(name, j)
+        for i, ax in enumerate(axes):
+            ax.plot(np.asarray(t) / 60.0, np.asarray(e)[:, i], lw=1.0, label=name, **st)
+            if name in sigma:
+                s3 = 3 * np.asarray(sigma[name])[:, i]
+                ax.fill_between(np.asarray(t) / 60.0, -s3, s3, color=st["color"], alpha=0.1, lw=0)
+    for ax, lab in zip(axes, ("north", "east", "down"), strict=True):
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.set_ylabel(f"{lab} error [m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=len(series))
+    axes[-1].set_xlabel("time [min]")
+    fig.suptitle(title or "position errors (symmetric log scale; bands ±3σ)")
+    return _finish(fig, path)
+
+
+def trajectory_ne(north_m, east_m, path=None, title=None, fixes=None):
+    """The trajectory seen from above (north against east, m), with the aiding fixes if given."""
+    fig, ax = _figure(figsize=(6, 6))
+    ax.plot(east_m, north_m, "k", lw=1.0, label="trajectory")
+    ax.plot(east_m[0], north_m[0], "go", label="start")
+    if fixes is not None:
+        ax.plot(fixes[1], fixes[0], ".", ms=2, color="#ff7f0e", alpha=0.5, label="position fixes")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.suptitle(title or "trajectory (north–east)")
+    return _finish(fig, path)
+
+
+def campaign_metrics(summaries, path=None, title=None):
+    """The spread over the seeds of every headline metric: attitude RMS per axis and variant (arcmin)."""
+    variants = summaries[0]["variants"]
+    fig, axes = _figure(1, 3, figsize=(13, 4))
+    for i, a in enumerate(("roll", "pitch", "yaw")):
+        data = [[60 * s[v]["attitude_error_deg"][a]["rms"] for s in summaries] for v in variants]
+        ax = axes[i]
+        ax.boxplot(data, tick_labels=variants)
+        for j, v in enumerate(variants):
+            ax.plot(np.full(len(data[j]), j + 1), data[j], ".", color=_style(v, j)["color"], alpha=0.6)
+        ax.set_yscale("log")
+        ax.set_title(f"{a} RMS over {len(summaries)} seeds", fontsize=10)
+        ax.set_ylabel("[arcmin]")
+        ax.grid(alpha=0.3, which="both")
+    fig.suptitle(title or "campaign: spread of the attitude RMS per variant")
     return _finish(fig, path)

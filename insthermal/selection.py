@@ -123,6 +123,15 @@ class SelectedModel:
         return next((m for m in self.models if m is not None), None)
 
     @property
+    def uses_rate(self):
+        """True if any axis's model takes the temperature rate."""
+        return any(m is not None and m.uses_rate for m in self.models)
+
+    @property
+    def average_s(self):
+        return next((m.average_s for m in self.models if m is not None), 1.0)
+
+    @property
     def x_lo_(self):
         return np.array([min(m.x_lo_[0] for m in self.models if m is not None)]) if self._any else np.array([np.nan])
 
