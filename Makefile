@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint bench clean notebooks
+.PHONY: demo test lint bench clean notebooks docs lab figures
 
 $(STAMP): pyproject.toml
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "need $(PYTHON) on PATH (or make PYTHON=...)"; exit 1; }
@@ -26,8 +26,21 @@ test: $(STAMP) lint
 notebooks: $(STAMP)
 	$(BIN)/python tools/make_notebooks.py
 
+# the documentation site into docs/_build/html, warnings as errors, the notebooks executed (full length)
+docs: $(STAMP)
+	$(BIN)/sphinx-build -W --keep-going -b html docs docs/_build/html
+
+# JupyterLab on the notebooks (installs the 'notebooks' extra first)
+lab: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[notebooks]'
+	$(BIN)/jupyter lab notebooks
+
+# the README's figures (docs/img/*.png), regenerated from seeded runs
+figures: $(STAMP)
+	$(BIN)/python tools/make_readme_figures.py
+
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) insthermal-out .pytest_cache
+	rm -rf $(VENV) insthermal-out .pytest_cache docs/_build

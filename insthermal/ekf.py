@@ -134,7 +134,7 @@ def rbf_process_noise(temp_rate_cps, extrapolated, rate_sigma_rps_per_cps, extra
     Parameters
     ----------
     temp_rate_cps : float
-        |dT/dt|, °C/s.
+        Magnitude of dT/dt, °C/s.
     extrapolated : bool
     rate_sigma_rps_per_cps : array_like (3,)
     extrap_sigma_rps : array_like (3,)

@@ -123,7 +123,7 @@ def allan_deviation(x, rate_hz, taus="octave"):
 
 
 def error_stats(err):
-    """RMS, max |·| and final value per column of an error series.
+    """RMS, maximum magnitude and final value per column of an error series.
 
     Parameters
     ----------

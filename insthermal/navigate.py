@@ -81,7 +81,7 @@ class NavConfig:
     gyro_bias_temp_coeff, accel_bias_temp_coeff : tuple of 3, optional
         Temperature sensitivity of what the filter must track (rad/s/°C, m/s²/°C; a datasheet's
         bias temperature coefficient, or the part the thermal model leaves): the bias then moves at
-        k·dT/dt, and the filter's random-walk PSD is raised by (k·|dT/dt|)²·τ at every epoch
+        k·dT/dt, and the filter's random-walk PSD is raised by (k·abs(dT/dt))²·τ at every epoch
         (τ = ``temp_coeff_tau_s``), so that its σ grows at least as fast as the drift over τ.
         Needs a temperature column.
     temp_coeff_tau_s : float
@@ -97,7 +97,7 @@ class NavConfig:
     gyro_bias_rate_coeff : tuple of 3, optional
         Sensitivity of the bias to the temperature *rate* (rad/s per °C/s; the Shupe term a
         temperature-only model leaves): the bias then moves at k·d²T/dt², covered like the
-        temperature coefficients, by (k·|d²T/dt²|)²·τ.
+        temperature coefficients, by (k·abs(d²T/dt²))²·τ.
     """
 
     ekf: EKFConfig = field(default_factory=EKFConfig)

@@ -38,17 +38,21 @@ model.train_nmse_'''),
     ("md", "## Normalised input and target (paper Fig. 2) and the training fit (Fig. 3)"),
     ("code", '''X, g, t = model.training_data(train.record)
 xn = 2 * (X[:, 0] - model.x_lo_[0]) / (model.x_hi_[0] - model.x_lo_[0]) - 1
-yn = (g - g.mean(axis=0) - model.y_mid_) / model.y_half_
 pred = model.predict(X[:, 0])
-pn = (pred - model.y_mid_) / model.y_half_
+g = g - (g - pred).mean(axis=0)  # the run's own level (turn-on bias) is not the model's business
+lo, hi = g.min(axis=0), g.max(axis=0)
+yn = 2 * (g - lo) / (hi - lo) - 1  # each axis to [−1, 1], as the paper normalises its targets
+pn = 2 * (pred - lo) / (hi - lo) - 1
 fig, ax = plt.subplots(1, 2, figsize=(11, 3.8))
-ax[0].plot(t / 60, xn, label="temperature (normalised)")
+ax[0].plot(t / 60, xn, "k", label="temperature (normalised)")
 for i in range(3):
     ax[0].plot(t / 60, yn[:, i], lw=0.5, label=f"gyro {'xyz'[i]} (normalised)")
-ax[0].set_xlabel("time [min]"); ax[0].legend(fontsize=7)
+ax[0].set_xlabel("time [min]"); ax[0].set_ylim(-1.1, 1.1); ax[0].legend(fontsize=7)
+k = 60  # a minute's moving mean of the squared error: the raw 1 s values are a noise band
 for i in range(3):
-    ax[1].plot(t / 60, (yn[:, i] - pn[:, i]) ** 2, lw=0.5, label="xyz"[i])
-ax[1].set_yscale("log"); ax[1].set_xlabel("time [min]"); ax[1].set_ylabel("squared error (normalised)")
+    se = np.convolve((yn[:, i] - pn[:, i]) ** 2, np.ones(k) / k, mode="valid")
+    ax[1].plot(t[k - 1:] / 60, se, lw=1.0, label="xyz"[i])
+ax[1].set_yscale("log"); ax[1].set_xlabel("time [min]"); ax[1].set_ylabel("squared error, 60 s mean (normalised)")
 ax[1].set_title(f"train NMSE {np.round(model.train_nmse_, 5)}"); ax[1].legend();'''),
     ("md", "## Before and after compensation: training run (Fig. 4) and second run at another ambient (Fig. 5)"),
     ("code", '''def before_after(lab, title):
