@@ -15,7 +15,7 @@ from insthermal import earth
 from insthermal.records import ThermalRecord
 from insthermal.rotation import euler_to_dcm
 from insthermal.units import DEG
-from sim.imu import ImuErrorModel, ImuErrorTruth, get_preset
+from sim.imu import ImuErrorModel, ImuErrorTruth, ImuSpec, get_preset
 from sim.thermal import ThermalParams, ThermalProfile, ThermalSolution, sensor_reading, simulate_thermal
 
 __all__ = ["LabRecord", "static_earth_rate_b", "synthetic_record"]
@@ -51,7 +51,7 @@ def static_earth_rate_b(lat_deg, rpy_deg):
 
 def synthetic_record(profile="warmup", ambient_c=20.0, duration_s=7200.0, rate_hz=100.0, grade="navigation",
                      seed=0, lat_deg=40.0, rpy_deg=(0.0, 0.0, 0.0), noise=True, thermal=True,
-                     thermal_params=None, name=None):
+                     thermal_params=None, name=None, imu_kw=None):
     """Generate a static thermal record.
 
     Parameters
@@ -61,7 +61,7 @@ def synthetic_record(profile="warmup", ambient_c=20.0, duration_s=7200.0, rate_h
         Ambient, °C (ignored when ``profile`` is a ThermalProfile).
     duration_s, rate_hz : float
         Length (s) and gyro rate (Hz), both > 0.
-    grade : {'navigation', 'tactical'}
+    grade : {'navigation', 'tactical', 'paper'} or ImuSpec
     seed : int
     lat_deg : float
     rpy_deg : sequence of 3 floats
@@ -70,6 +70,8 @@ def synthetic_record(profile="warmup", ambient_c=20.0, duration_s=7200.0, rate_h
         Switch random / thermal errors.
     thermal_params : ThermalParams, optional
     name : str, optional
+    imu_kw : dict, optional
+        More :class:`sim.imu.ImuErrorModel` options (deterministic biases, scale factors).
 
     Returns
     -------
@@ -89,7 +91,8 @@ def synthetic_record(profile="warmup", ambient_c=20.0, duration_s=7200.0, rate_h
     w_b = static_earth_rate_b(lat_deg, rpy_deg)
     C_nb = euler_to_dcm(np.asarray(rpy_deg, dtype=float) * DEG)
     f_b = C_nb.T @ np.array([0.0, 0.0, -earth.gravity(lat_deg * DEG, 0.0)])
-    imu = ImuErrorModel(get_preset(grade), seed=seed, noise=noise, thermal=thermal)
+    spec = grade if isinstance(grade, ImuSpec) else get_preset(grade)
+    imu = ImuErrorModel(spec, seed=seed, noise=noise, thermal=thermal, **(imu_kw or {}))
     # time stamps mark the end of each interval; thermal inputs taken at mid-interval
     dth, _, truth = imu.corrupt(np.tile(w_b * dt, (n, 1)), np.tile(f_b * dt, (n, 1)), dt,
                                 sol.at(t + dt / 2))

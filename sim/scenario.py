@@ -69,6 +69,71 @@ def _vec3(v):
                                                        and math.isfinite(x) for x in v)
 
 
+# [imu] keys for the user's own unit (override the preset): scenario key → (ImuSpec field, per axis, unit)
+IMU_KEYS = {
+    "gyro_turn_on_dph": ("gyro_turn_on_dph", False, "deg/h, 1σ of the turn-on bias (random constant)"),
+    "gyro_bias_instability_dph": ("gyro_bi_dph", False, "deg/h, 1σ of the Gauss–Markov instability"),
+    "gyro_bias_instability_tau_s": ("gyro_bi_tau_s", False, "s, its correlation time"),
+    "gyro_arw_dpsh": ("gyro_arw_dpsh", False, "deg/√h, angle random walk"),
+    "gyro_rrw_dphsh": ("gyro_rrw_dphsh", False, "deg/h/√h, rate random walk"),
+    "gyro_sf_ppm": ("gyro_sf_ppm", False, "ppm, 1σ of the scale-factor error (random constant)"),
+    "gyro_sf_tc_ppm_per_c": ("gyro_sf_tc_ppm_per_c", False, "ppm/°C, scale-factor temperature coefficient"),
+    "gyro_misalignment_urad": ("gyro_misalign_urad", False, "µrad, 1σ of each axis misalignment"),
+    "gyro_k1_dph_per_c": ("gyro_k1_dph_per_c", True, "deg/h/°C, thermal bias, linear (coil − t_ref)"),
+    "gyro_k2_dph_per_c2": ("gyro_k2_dph_per_c2", True, "deg/h/°C², thermal bias, quadratic"),
+    "gyro_kr_dph_per_cpm": ("gyro_kr_dph_per_cpm", True, "deg/h per °C/min, coil temperature rate (Shupe)"),
+    "gyro_kg_dph_per_c": ("gyro_kg_dph_per_c", True, "deg/h/°C, housing − coil gradient"),
+    "accel_turn_on_ug": ("accel_turn_on_ug", False, "µg, 1σ of the turn-on bias"),
+    "accel_bias_instability_ug": ("accel_bi_ug", False, "µg, 1σ of the Gauss–Markov instability"),
+    "accel_bias_instability_tau_s": ("accel_bi_tau_s", False, "s, its correlation time"),
+    "accel_vrw_mpsph": ("accel_vrw_mpsph", False, "m/s/√h, velocity random walk"),
+    "accel_sf_ppm": ("accel_sf_ppm", False, "ppm, 1σ of the scale-factor error"),
+    "accel_tc_ug_per_c": ("accel_tc_ug_per_c", True, "µg/°C, bias temperature coefficient"),
+    "thermal_ref_c": ("t_ref_c", False, "°C, reference temperature of the thermal law"),
+}
+# [thermal] keys of the thermal network (sim.thermal.ThermalParams)
+THERMAL_KEYS = {
+    "power_w": "power_w", "housing_heat_capacity_jpk": "c_housing_jpk", "coil_heat_capacity_jpk": "c_coil_jpk",
+    "housing_to_ambient_kpw": "r_housing_ambient_kpw", "housing_to_coil_kpw": "r_housing_coil_kpw",
+    "coil_power_fraction": "coil_power_fraction", "sensor_tau_s": "sensor_tau_s",
+    "sensor_resolution_c": "sensor_resolution_c", "sensor_noise_c": "sensor_noise_c",
+}
+_NUMVEC = (int, float, list)
+
+
+def _vec3_or(check):
+    """A number (every axis) or a list of 3 numbers, each passing ``check``."""
+    def ok(v):
+        vals = v if isinstance(v, list) else [v]
+        if isinstance(v, list) and not _vec3(v):
+            return False
+        return all(isinstance(x, _NUM) and not isinstance(x, bool) and math.isfinite(x) for x in vals) and \
+            (check is None or all(check(x) for x in vals))
+    return ok
+
+
+def imu_spec(scn):
+    """The scenario's IMU: the preset with every [imu] override applied."""
+    from dataclasses import replace
+
+    spec = get_preset(scn["imu"]["grade"])
+    kw = {}
+    for k, (fld, vec, _) in IMU_KEYS.items():
+        v = scn["imu"].get(k)
+        if v is None:
+            continue
+        kw[fld] = tuple(float(x) for x in (v if isinstance(v, list) else [v] * 3)) if vec else float(v)
+    return replace(spec, **kw) if kw else spec
+
+
+def thermal_params(scn):
+    """The scenario's thermal network: defaults with every [thermal] override applied."""
+    from sim.thermal import ThermalParams
+
+    kw = {fld: float(scn["thermal"][k]) for k, fld in THERMAL_KEYS.items() if scn["thermal"].get(k) is not None}
+    return ThermalParams(**kw)
+
+
 SCHEMA = {
     "run": {"duration_s": (_NUM, True, None, _pos), "imu_rate_hz": (_NUM, True, None, lambda v: 0 < v <= 10000),
             "seed": (int, False, 0, _nonneg), "max_memory_gb": (_NUM, False, 8.0, _pos)},
@@ -81,8 +146,14 @@ SCHEMA = {
                    "pitch_deg": (_NUM, False, 0.0, lambda v: abs(v) < 90)},
     "imu": {"grade": (str, True, None, lambda v: v in PRESETS), "noise": (bool, False, True, None),
             "thermal": (bool, False, True, None), "gyro_bias_dph": (list, False, [0.0, 0.0, 0.0], _vec3),
-            "accel_bias_ug": (list, False, [0.0, 0.0, 0.0], _vec3)},
-    "thermal": {"profile": (str, True, None, lambda v: v in PROFILES),
+            "accel_bias_ug": (list, False, [0.0, 0.0, 0.0], _vec3),
+            "gyro_sf_fixed_ppm": (list, False, [0.0, 0.0, 0.0], _vec3),
+            **{k: (_NUMVEC if vec else _NUM, False, None, _vec3_or(_nonneg if not vec else None))
+               for k, (_, vec, _u) in IMU_KEYS.items()}},
+    "thermal": {**{k: (_NUM, False, None, _nonneg if k in ("power_w", "sensor_resolution_c", "sensor_noise_c")
+                       else (lambda v: 0 <= v <= 1) if k == "coil_power_fraction" else _pos)
+                   for k in THERMAL_KEYS},
+                "profile": (str, True, None, lambda v: v in PROFILES),
                 "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
                 "low_c": (_NUM, False, -20.0, None), "high_c": (_NUM, False, 60.0, None),
                 "ramp_cpm": (_NUM, False, 1.0, _pos), "soak_s": (_NUM, False, 1800.0, _nonneg)},
@@ -130,6 +201,8 @@ _HINT = {
 
 
 def _type_name(t):
+    if t == _NUMVEC:
+        return "a number or a list of 3 numbers"
     if isinstance(t, tuple):
         return "a number"
     return {str: "a string", bool: "true/false", int: "an integer", list: "a list"}[t]
@@ -203,7 +276,8 @@ def parse_scenario(d, name="scenario"):
                 allowed = _ALLOWED.get((sec, k))
                 raise ScenarioError(f"{name}: {sec}.{k} = {v!r} is not a possible value"
                                     + (f"; expected {allowed}" if allowed else ""))
-            sec_out[k] = float(v) if isinstance(typ, tuple) else v
+            sec_out[k] = [float(x) for x in v] if isinstance(v, list) and typ == _NUMVEC else \
+                float(v) if isinstance(typ, tuple) else v
         out[sec] = sec_out
     # cross-field checks
     run = out["run"]
@@ -431,8 +505,9 @@ def calibrate(scn):
     rpy = (scn["trajectory"]["roll_deg"], scn["trajectory"]["pitch_deg"], scn["trajectory"]["heading_deg"])
     # the same unit on the bench: same thermal law, its own turn-on bias and noise (another seed)
     lab = synthetic_record(cal["profile"], cal["ambient_c"], cal["duration_s"], run["imu_rate_hz"],
-                           grade=imu["grade"], seed=run["seed"] + 7919, lat_deg=site["latitude_deg"],
-                           rpy_deg=rpy, noise=imu["noise"], thermal=True)
+                           grade=imu_spec(scn), seed=run["seed"] + 7919, lat_deg=site["latitude_deg"],
+                           rpy_deg=rpy, noise=imu["noise"], thermal=True, thermal_params=thermal_params(scn),
+                           imu_kw={"gyro_sf_ppm": tuple(imu["gyro_sf_fixed_ppm"])})
     ref = static_earth_rate_b(site["latitude_deg"], rpy) if cal["reference"] == "earth-rate" else None
     models = {}
     kw = dict(method=comp["method"], n_centers=comp["centers"], affine=comp["affine"], rho=comp["rho"])
@@ -458,18 +533,20 @@ def run_scenario(scn: Scenario, progress=None):
     """
     tick = progress or (lambda label: None)
     run, imu_s, th, aid = scn["run"], scn["imu"], scn["thermal"], scn["aiding"]
-    spec = get_preset(imu_s["grade"])
+    spec = imu_spec(scn)
+    tparams = thermal_params(scn)
     variants = scn["compensation"]["variants"]
     models, cal_lab = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
     tick("calibration")
     duration = run["duration_s"]
     traj = _trajectory(scn, duration)
-    sol = simulate_thermal(_profile(th), duration)
+    sol = simulate_thermal(_profile(th), duration, tparams)
     rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
-    reading = sensor_reading(sol, rng=rng_T if imu_s["noise"] else None)
+    reading = sensor_reading(sol, tparams, rng=rng_T if imu_s["noise"] else None)
     # the records a lab would write: one IMU log shared by every variant, and the aiding
     imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
-                        gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]))
+                        gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]),
+                        gyro_sf_ppm=tuple(imu_s["gyro_sf_fixed_ppm"]))
     m = int(round(run["imu_rate_hz"] / aid["rate_hz"]))
     record, truth = make_imu_record(traj, imu, sol, reading, m, name=f"{scn.name} IMU")
     aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], run["seed"] + 101, aid["velocity_sigma_mps"],
