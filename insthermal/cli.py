@@ -31,7 +31,16 @@ from insthermal.selection import load_model
 from insthermal.units import GYRO_UNITS, gyro_unit_factor
 
 
+def _add_lab_opts(p):
+    p.add_argument("--columns", default=None, metavar="NAME=COL,...",
+                   help="map the file's column names onto the contract, e.g. time=t,temperature=T_imu,gyro_x=wx")
+    p.add_argument("--temperature-unit", default="C", choices=("C", "K", "F"), help="unit of the temperature column")
+    p.add_argument("--time-format", default="s", choices=("s", "ms", "iso"),
+                   help="time column in seconds, milliseconds or ISO-8601 stamps")
+
+
 def _add_read_opts(p):
+    _add_lab_opts(p)
     p.add_argument("--gyro-unit", default="deg/h", help=f"unit of gyro columns: {', '.join(GYRO_UNITS)}")
     p.add_argument("--drop-nan", action="store_true", help="drop rows with missing/NaN/inf values")
     p.add_argument("--skip-s", type=float, default=None, help="drop the first S seconds of each record")
@@ -39,8 +48,11 @@ def _add_read_opts(p):
 
 
 def _read(path, a):
+    from insthermal.records import parse_column_map
+
     return read_record_csv(path, gyro_unit=a.gyro_unit, drop_nonfinite=a.drop_nan, skip_s=a.skip_s,
-                           until_s=a.until_s, carry=False)
+                           until_s=a.until_s, carry=False, columns=parse_column_map(a.columns),
+                           temperature_unit=a.temperature_unit, time_format=a.time_format)
 
 
 def build_parser():
@@ -126,6 +138,7 @@ def build_parser():
                     help="time_s, gyro_x..z, accel_x..z[, temperature_c]; rates unless --increments")
     nv.add_argument("-m", "--model", default=None, metavar="MODEL.json", help="thermal model (needs temperature_c)")
     nv.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    _add_lab_opts(nv)
     nv.add_argument("--gyro-unit", default="deg/h", help=f"gyro rate unit: {', '.join(GYRO_UNITS)}")
     nv.add_argument("--accel-unit", default="m/s2", help="accelerometer unit: m/s2, g, mg")
     nv.add_argument("--increments", action="store_true",
@@ -300,7 +313,13 @@ def _cmd_compensate(a):
     check_outputs([a.output], [a.record, a.model])
     m = load_model(a.model)
     factor = gyro_unit_factor(a.gyro_unit)
-    header, d, _ = read_table_csv(a.record, REQUIRED_COLUMNS)
+    from insthermal.records import parse_column_map, to_celsius
+
+    cmap = parse_column_map(a.columns)
+    if a.time_format != "s":
+        raise ValueError("compensate carries time_s as written; --time-format applies to fit, evaluate and navigate")
+    header, d, _ = read_table_csv(a.record, REQUIRED_COLUMNS, columns=cmap)
+    d["temperature_c"] = to_celsius(d["temperature_c"], a.temperature_unit)
     done = [c for c in ("bias_x", "bias_y", "bias_z") if c in header]
     if done and not a.force:
         raise ValueError(f"{a.record}: already carries {', '.join(done)} (a compensated record?); compensating it "
@@ -318,7 +337,8 @@ def _cmd_compensate(a):
     b = bias / factor
     if not (np.all(np.isfinite(comp)) and np.all(np.isfinite(b))):
         raise ValueError(f"{a.model}: the model predicts non-finite biases for {a.record}; nothing written")
-    rewrite_record_csv(a.record, a.output, keep, {c: comp[:, i] for i, c in enumerate(("gyro_x", "gyro_y", "gyro_z"))},
+    rewrite_record_csv(a.record, a.output, keep,
+                       {cmap.get(c, c): comp[:, i] for i, c in enumerate(("gyro_x", "gyro_y", "gyro_z"))},
                        {"bias_x": b[:, 0], "bias_y": b[:, 1], "bias_z": b[:, 2], "extrapolated": flags.astype(int)})
     print(f"wrote {a.output}: {len(r)} rows, {int(flags.sum())} extrapolated")
     return 0

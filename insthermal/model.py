@@ -23,13 +23,39 @@ import numpy as np
 
 from insthermal.rbf import RBFNetwork
 from insthermal.records import ThermalRecord, block_average, temperature_rate
+from insthermal.units import gyro_unit_factor
 
-__all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS"]
+__all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS", "as_records"]
 
 FORMAT_VERSION = 1
 INPUTS = ("temperature", "temperature+rate")
 EXTRAPOLATIONS = ("clamp", "linear", "network")
 _KIND = "insthermal.ThermalBiasModel"
+
+
+def as_records(records, gyro_unit="rad/s"):
+    """Records from what a user has: ThermalRecord(s), (t_s, temp_c, gyro) tuples, pandas DataFrames, or a list.
+
+    Arrays and DataFrames are in ``gyro_unit`` (and °C); ThermalRecords are SI already.
+    """
+    def one(r, i):
+        if isinstance(r, ThermalRecord):
+            return r
+        if hasattr(r, "columns") and hasattr(r, "__getitem__"):
+            return ThermalRecord.from_frame(r, gyro_unit=gyro_unit, name=f"DataFrame {i}")
+        if isinstance(r, tuple) and len(r) == 3:
+            return ThermalRecord.from_arrays(*r, gyro_unit=gyro_unit, name=f"arrays {i}")
+        raise ValueError(f"`records` item {i}: expected a ThermalRecord, a (t_s, temp_c, gyro) tuple or a DataFrame, "
+                         f"got {type(r).__name__}")
+
+    if isinstance(records, ThermalRecord) or (isinstance(records, tuple) and len(records) == 3
+                                               and not isinstance(records[0], ThermalRecord | tuple)) \
+            or hasattr(records, "columns"):
+        records = [records]
+    out = [one(r, i) for i, r in enumerate(list(records))]
+    if not out:
+        raise ValueError("`records` must not be empty")
+    return out
 
 
 class ExtrapolationWarning(UserWarning):
@@ -185,27 +211,26 @@ class ThermalBiasModel:
         return X, g, t
 
     # --------------------------------------------------------------------- fit
-    def fit(self, records, reference_rate=None):
+    def fit(self, records, reference_rate=None, gyro_unit="rad/s"):
         """Fit the three axis networks.
 
         Parameters
         ----------
-        records : ThermalRecord or sequence of ThermalRecord
-            Separate runs, fitted together (one offset per run; no averaging across runs).
+        records : ThermalRecord, (t_s, temp_c, gyro) tuple, pandas DataFrame, or a sequence of them
+            Separate runs, fitted together (one offset per run; no averaging across runs). Arrays and
+            DataFrames (columns ``time_s, temperature_c, gyro_x..z``) are in ``gyro_unit``.
         reference_rate : array_like, shape (3,) or (R, 3), optional
             Known true rate per axis (rad/s) to subtract, e.g. the earth-rate
             projection; per record if 2-D. Default: drift relative to each run's level.
+        gyro_unit : str
+            Unit of gyro arrays / DataFrames given here (records are SI already).
 
         Returns
         -------
         self
         """
         self._check_params()
-        if isinstance(records, ThermalRecord):
-            records = [records]
-        records = list(records)
-        if not records or not all(isinstance(r, ThermalRecord) for r in records):
-            raise ValueError("`records` must be a ThermalRecord or a non-empty sequence of them")
+        records = as_records(records, gyro_unit)
         ref = None
         if reference_rate is not None:
             ref = np.asarray(reference_rate, dtype=float)
@@ -308,8 +333,8 @@ class ThermalBiasModel:
         tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
         return np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
 
-    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False):
-        """Predicted thermal gyro bias.
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s"):
+        """Predicted thermal gyro bias, in ``gyro_unit`` (rad/s by default).
 
         Parameters
         ----------
@@ -321,11 +346,13 @@ class ThermalBiasModel:
             Temperature rate, °C/s (instead of ``t_s``).
         return_extrapolated : bool
             Also return the (N,) flags of samples outside the calibrated range.
+        gyro_unit : str
+            Unit of the returned bias: rad/s (default), deg/h, deg/s, mdeg/s, mrad/s.
 
         Returns
         -------
         bias : ndarray, shape (N, 3)
-            rad/s. Axes switched off by model selection predict 0.
+            In ``gyro_unit``. Axes switched off by model selection predict 0.
         extrapolated : ndarray of bool, shape (N,), optional
 
         Warns
@@ -350,6 +377,8 @@ class ThermalBiasModel:
         for ax in range(3):
             if self.enabled_[ax]:
                 out[:, ax] = (self._net_out(ax, Xn, flags) * self.y_half_[ax]) + self.y_mid_[ax]
+        if gyro_unit != "rad/s":
+            out /= gyro_unit_factor(gyro_unit)
         return (out, flags) if return_extrapolated else out
 
     def _net_out(self, ax, Xn, flags):
@@ -373,13 +402,16 @@ class ThermalBiasModel:
                     y[m] += slope * off[m]
         return y
 
-    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
-        """Compensated gyro ``W = ω − f(T)`` (paper), shape (N, 3), same unit as the model (rad/s)."""
+    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None, gyro_unit="rad/s"):
+        """Compensated gyro ``W = ω − f(T)`` (paper), shape (N, 3), taken and returned in ``gyro_unit``."""
         g = np.asarray(gyro, dtype=float)
         n = np.shape(temp_c)[0] if np.ndim(temp_c) == 1 else None
         if g.shape != (n, 3):
             raise ValueError(f"`gyro` must have shape ({n}, 3) matching `temp_c`, got {g.shape}")
-        return g - self.predict(temp_c, t_s, temp_rate_cps)
+        from insthermal.records import check_plausible_rate
+
+        check_plausible_rate(g * gyro_unit_factor(gyro_unit), gyro_unit, "compensate")
+        return g - self.predict(temp_c, t_s, temp_rate_cps, gyro_unit=gyro_unit)
 
     # --------------------------------------------------------------------- I/O
     def to_dict(self):

@@ -100,7 +100,11 @@ def cmd_navigate(a):
     check_output_dir(a.output)
     _positive(a.output_interval_s, "--output-interval-s")
     model = load_model(a.model) if a.model else None
-    rec = read_nav_csv(a.record, gyro_unit=a.gyro_unit, accel_unit=a.accel_unit, increments=a.increments)
+    from insthermal.records import parse_column_map
+
+    rec = read_nav_csv(a.record, gyro_unit=a.gyro_unit, accel_unit=a.accel_unit, increments=a.increments,
+                       columns=parse_column_map(a.columns), temperature_unit=a.temperature_unit,
+                       time_format=a.time_format)
     if model is not None and rec.temp_c is None:
         raise ValueError(f"{a.record}: -m {a.model} needs a temperature_c column, and the record has none")
     aids = []

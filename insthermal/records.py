@@ -148,6 +148,45 @@ class ThermalRecord:
     def __len__(self):
         return self.t_s.size
 
+    @classmethod
+    def from_arrays(cls, t_s, temp_c, gyro, gyro_unit="rad/s", temperature_unit="C", name="record"):
+        """A record from arrays in declared units (converted to SI; a wildly implausible value warns).
+
+        Parameters
+        ----------
+        t_s : array_like, shape (N,)
+        temp_c : array_like, shape (N,)
+            Temperature in ``temperature_unit`` (C, K or F).
+        gyro : array_like, shape (N, 3)
+            Rate in ``gyro_unit`` (deg/h, deg/s, mdeg/s, rad/s, mrad/s).
+        """
+        g = np.asarray(gyro, dtype=float) * gyro_unit_factor(gyro_unit)
+        T = to_celsius(np.asarray(temp_c, dtype=float), temperature_unit)
+        check_plausible_rate(g, gyro_unit, name)
+        return cls(np.asarray(t_s, dtype=float), T, g, name=name, gyro_unit=canonical_gyro_unit(gyro_unit))
+
+    @classmethod
+    def from_frame(cls, df, gyro_unit="rad/s", temperature_unit="C", name="DataFrame"):
+        """A record from a pandas DataFrame with the contract columns (``time_s, temperature_c, gyro_x..z``)."""
+        missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+        if missing:
+            raise ValueError(f"{name}: missing column(s) {', '.join(missing)}; found {', '.join(map(str, df.columns))}")
+        return cls.from_arrays(np.asarray(df["time_s"]), np.asarray(df["temperature_c"]),
+                               np.column_stack([np.asarray(df[c]) for c in GYRO_COLUMNS]), gyro_unit,
+                               temperature_unit, name)
+
+    def to_frame(self, gyro_unit="deg/h"):
+        """A pandas DataFrame (pandas is optional) with the contract columns, gyro in ``gyro_unit``."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_frame() needs pandas: pip install pandas") from None
+        k = gyro_unit_factor(gyro_unit)
+        d = {"time_s": self.t_s, "temperature_c": self.temp_c}
+        for i, c in enumerate(GYRO_COLUMNS):
+            d[c] = self.gyro[:, i] / k
+        return pd.DataFrame(d)
+
     def select(self, mask):
         """A new record with the rows where ``mask`` is true."""
         mask = np.asarray(mask, dtype=bool)
@@ -216,7 +255,7 @@ def _locate_bad_field(path, header, cols, name):
     return None
 
 
-def read_table_csv(path, required, optional=(), carry=False, name=None):
+def read_table_csv(path, required, optional=(), carry=False, name=None, columns=None):
     """Read the numeric columns of a CSV with numpy's C parser.
 
     Parameters
@@ -247,9 +286,16 @@ def read_table_csv(path, required, optional=(), carry=False, name=None):
         header as row 1, column), rows with the wrong number of fields, no data rows.
     """
     name = str(path) if name is None else name
+    inv = {v: k for k, v in (columns or {}).items()}
     with _open_text(path, name) as fh:
         try:
             header = _parse_header(fh.readline(), name)
+            if inv:
+                absent = [v for v in inv if v not in header]
+                if absent:
+                    raise ValueError(f"{name}: --columns names {', '.join(absent)}, not in the header "
+                                     f"({', '.join(header)})")
+                header = [inv.get(h, h) for h in header]
         except UnicodeDecodeError as e:
             raise ValueError(f"{name}: not UTF-8 text (byte 0x{e.object[e.start]:02x}); save it as UTF-8") from None
         missing = [c for c in required if c not in header]
@@ -290,7 +336,8 @@ def read_table_csv(path, required, optional=(), carry=False, name=None):
     return header, data, extra
 
 
-def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, until_s=None, carry=True):
+def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, until_s=None, carry=True,
+                    columns=None, temperature_unit="C", time_format="s"):
     """Read a record CSV.
 
     Parameters
@@ -307,6 +354,11 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     carry : bool
         Keep the other columns (as text) for writing back; ``False`` saves memory when they are
         not needed (fit, evaluate).
+    columns : dict, optional
+        Contract name → the file's column name (:func:`parse_column_map`), for lab files as they are.
+    temperature_unit : {'C', 'K', 'F'}
+    time_format : {'s', 'ms', 'iso'}
+        ``time_s`` in seconds, milliseconds, or ISO-8601 stamps.
 
     Returns
     -------
@@ -315,9 +367,19 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     factor = gyro_unit_factor(gyro_unit)
     unit = canonical_gyro_unit(gyro_unit)
     name = str(path)
-    header, d, extra = read_table_csv(path, REQUIRED_COLUMNS, carry=carry, name=name)
+    req = REQUIRED_COLUMNS if time_format != "iso" else REQUIRED_COLUMNS[1:]
+    header, d, extra = read_table_csv(path, req, carry=carry, name=name, columns=columns)
+    if time_format == "iso":
+        d["time_s"] = _read_time_column(path, _header_of(path, name), name, time_format, columns)
+        extra.pop("time_s", None)
+    elif time_format != "s":
+        if time_format not in TIME_FORMATS:
+            raise ValueError(f"--time-format: unknown {time_format!r}; expected one of {', '.join(TIME_FORMATS)}")
+        d["time_s"] = d["time_s"] / 1e3
+    d["temperature_c"] = to_celsius(d["temperature_c"], temperature_unit)
     g = np.column_stack([d[c] for c in GYRO_COLUMNS])
     g *= factor
+    check_plausible_rate(g[np.isfinite(g).all(axis=1)], unit, name)
     t, T, g, keep = validate_series(d["time_s"], d["temperature_c"], g, name, drop_nonfinite=drop_nonfinite)
     rec = ThermalRecord(t, T, g, name=name, gyro_unit=unit,
                         columns=tuple(header) if carry else REQUIRED_COLUMNS,
@@ -596,7 +658,8 @@ class NavRecord:
         return cls(t, dth, dv, temp_c, dt, name)
 
 
-def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False):
+def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False, columns=None, temperature_unit="C",
+                 time_format="s"):
     """Read a navigation record CSV.
 
     Parameters
@@ -612,6 +675,8 @@ def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False):
     increments : bool
         The columns are angle (rad) and velocity (m/s) increments over the interval ending at
         each time stamp, not rates.
+    columns, temperature_unit, time_format
+        As :func:`read_record_csv`.
 
     Returns
     -------
@@ -622,7 +687,16 @@ def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False):
     gf = gyro_unit_factor(gyro_unit)
     af = accel_unit_factor(accel_unit)
     name = str(path)
-    _, d, _ = read_table_csv(path, NAV_COLUMNS, optional=("temperature_c",), name=name)
+    req = NAV_COLUMNS if time_format != "iso" else NAV_COLUMNS[1:]
+    _, d, _ = read_table_csv(path, req, optional=("temperature_c",), name=name, columns=columns)
+    if time_format == "iso":
+        d["time_s"] = _read_time_column(path, _header_of(path, name), name, time_format, columns)
+    elif time_format == "ms":
+        d["time_s"] = d["time_s"] / 1e3
+    elif time_format != "s":
+        raise ValueError(f"--time-format: unknown {time_format!r}; expected one of {', '.join(TIME_FORMATS)}")
+    if "temperature_c" in d:
+        d["temperature_c"] = to_celsius(d["temperature_c"], temperature_unit)
     t = d["time_s"]
     g = np.column_stack([d[c] for c in GYRO_COLUMNS])
     a = np.column_stack([d[c] for c in ("accel_x", "accel_y", "accel_z")])
@@ -1202,3 +1276,86 @@ def screen_glitches(record, policy="exclude", **kw):
         return record
     warnings.warn(msg + "; left out of the fit and the calibrated range", RecordWarning, stacklevel=2)
     return record.select(~bad)
+
+
+TEMPERATURE_UNITS = ("C", "K", "F")
+
+
+def to_celsius(x, unit="C", name="temperature_unit"):
+    """Temperatures in ``unit`` (C, K or F) → °C."""
+    u = str(unit).strip().upper().lstrip("°")
+    if u not in TEMPERATURE_UNITS:
+        raise ValueError(f"`{name}`: unknown temperature unit {unit!r}; expected one of {', '.join(TEMPERATURE_UNITS)}")
+    x = np.asarray(x, dtype=float)
+    return x if u == "C" else x - 273.15 if u == "K" else (x - 32.0) * 5.0 / 9.0
+
+
+def check_plausible_rate(gyro_rps, declared_unit, name="record"):
+    """Warn when rates are implausible for a thermal record in the declared unit (a unit mix-up).
+
+    A static unit sees earth rate (7.3e-5 rad/s) plus a bias; a median magnitude above 0.05 rad/s (10 000 °/h)
+    means the numbers are probably in a smaller unit than declared (deg/h given as rad/s).
+    """
+    g = np.asarray(gyro_rps, dtype=float)
+    med = float(np.nanmedian(np.abs(g))) if g.size else 0.0
+    if med > 0.05:
+        warnings.warn(f"{name}: median gyro magnitude {med:.3g} rad/s ({med * 206264.8:.3g} deg/h) with gyro_unit="
+                      f"{declared_unit!r}: far above any static rate; is the unit right?", RecordWarning, stacklevel=3)
+
+
+def parse_column_map(text):
+    """``time=t,temperature=T_imu,gyro_x=wx`` → {contract name: file name} (``time``/``temperature`` accepted)."""
+    alias = {"time": "time_s", "temperature": "temperature_c", "temp": "temperature_c"}
+    known = set(REQUIRED_COLUMNS) | set(NAV_COLUMNS) | set(POSITION_COLUMNS) | set(VELOCITY_COLUMNS)
+    out = {}
+    if not text:
+        return out
+    for part in str(text).split(","):
+        if "=" not in part:
+            raise ValueError(f"--columns: {part!r} is not NAME=FILE_COLUMN (e.g. time=t,gyro_x=wx)")
+        k, v = (x.strip() for x in part.split("=", 1))
+        k = alias.get(k, k)
+        if k not in known:
+            raise ValueError(f"--columns: unknown column {k!r}; expected one of {', '.join(sorted(known))}")
+        if not v:
+            raise ValueError(f"--columns: no file column given for {k}")
+        out[k] = v
+    return out
+
+
+TIME_FORMATS = ("s", "ms", "iso")
+
+
+def _read_time_column(path, header, name, time_format, columns=None):
+    """The ``time_s`` column as seconds: numbers in s or ms, or ISO-8601 stamps (seconds since 1970, UTC)."""
+    if time_format not in TIME_FORMATS:
+        raise ValueError(f"--time-format: unknown {time_format!r}; expected one of {', '.join(TIME_FORMATS)}")
+    fname = (columns or {}).get("time_s", "time_s")
+    i = [h.strip().strip('"') for h in header].index(fname)
+    with _open_text(path, name) as fh:
+        fh.readline()
+        raw = np.loadtxt(fh, delimiter=",", usecols=[i], dtype=str, comments=None, ndmin=1)
+    raw = np.char.strip(np.char.strip(raw), '"')
+    try:
+        stamps = raw.astype("datetime64[ns]")
+    except ValueError as e:
+        bad = next((k for k, x in enumerate(raw) if not _is_iso(x)), 0)
+        raise ValueError(f"{name}: row {bad + 2}, column {fname}: not an ISO-8601 time stamp: {raw[bad]!r} "
+                         f"({e})") from None
+    if np.isnat(stamps).any():
+        k = int(np.flatnonzero(np.isnat(stamps))[0])
+        raise ValueError(f"{name}: row {k + 2}, column {fname}: empty time stamp")
+    return (stamps - np.datetime64("1970-01-01T00:00:00", "ns")).astype(np.int64) / 1e9
+
+
+def _is_iso(x):
+    try:
+        np.datetime64(x)
+        return True
+    except ValueError:
+        return False
+
+
+def _header_of(path, name):
+    with _open_text(path, name) as fh:
+        return _parse_header(fh.readline(), name)

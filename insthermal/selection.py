@@ -147,8 +147,9 @@ class SelectedModel:
     def nets_(self):
         return [m.nets_[i] if m is not None else None for i, m in enumerate(self.models)]
 
-    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False):
-        """Bias (N, 3) rad/s from each axis's own model (0 where none); flags where any axis extrapolates."""
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s"):
+        """Bias (N, 3) in ``gyro_unit`` (rad/s by default) from each axis's own model (0 where none); flags where
+        any axis extrapolates."""
         T = np.asarray(temp_c, dtype=float)
         out = np.zeros((T.size, 3))
         flags = np.zeros(T.size, dtype=bool)
@@ -168,14 +169,18 @@ class SelectedModel:
                 f"{int(flags.sum())} of {flags.size} samples outside the calibrated range of at least one axis "
                 f"(temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given {T.min():.2f}–{T.max():.2f} °C)",
                 ExtrapolationWarning, stacklevel=2)
+        if gyro_unit != "rad/s":
+            from insthermal.units import gyro_unit_factor
+
+            out /= gyro_unit_factor(gyro_unit)
         return (out, flags) if return_extrapolated else out
 
-    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None):
-        """``ω − f(T)`` with each axis's model, (N, 3) rad/s."""
+    def compensate(self, gyro, temp_c, t_s=None, temp_rate_cps=None, gyro_unit="rad/s"):
+        """``ω − f(T)`` with each axis's model, (N, 3), taken and returned in ``gyro_unit``."""
         g = np.asarray(gyro, dtype=float)
         if g.shape != (np.shape(temp_c)[0], 3):
             raise ValueError(f"`gyro` must have shape ({np.shape(temp_c)[0]}, 3), got {g.shape}")
-        return g - self.predict(temp_c, t_s, temp_rate_cps)
+        return g - self.predict(temp_c, t_s, temp_rate_cps, gyro_unit=gyro_unit)
 
     def to_dict(self):
         return {"format_version": 1, "kind": _KIND, "report": self.report,
