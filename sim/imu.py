@@ -258,7 +258,9 @@ class ImuErrorModel:
             if thermal_inputs is None:
                 raise ValueError("`thermal_inputs` are required when thermal errors are on")
             ti = thermal_inputs
-            g_th = self.thermal_gyro_bias(ti["coil_c"], ti["coil_rate_cps"], ti["gradient_c"])
+            # a replayed record brings its own measured thermal bias instead of the truth law
+            g_th = (np.asarray(ti["gyro_thermal_rps"], dtype=float) if "gyro_thermal_rps" in ti
+                    else self.thermal_gyro_bias(ti["coil_c"], ti["coil_rate_cps"], ti["gradient_c"]))
             dT = (np.asarray(ti["coil_c"]) - s.t_ref_c)[:, None]
             sf_g += s.gyro_sf_tc_ppm_per_c * 1e-6 * dT
             a_th = np.asarray(s.accel_tc_ug_per_c) * UG_TO_MPS2 * dT

@@ -33,7 +33,7 @@ from insthermal.ekf import EKFConfig, rbf_process_noise
 from insthermal.metrics import drift_reduction, error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
 from insthermal.navigate import NavConfig, NavigationWarning, navigate
-from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
+from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, GYRO_UNITS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim import trajectory as tj
 from sim.closedloop import initial_rpy, judge, make_aiding, make_imu_record
 from sim.imu import PRESETS, ImuErrorModel, get_preset
@@ -148,6 +148,8 @@ SCHEMA = {
             "thermal": (bool, False, True, None), "gyro_bias_dph": (list, False, [0.0, 0.0, 0.0], _vec3),
             "accel_bias_ug": (list, False, [0.0, 0.0, 0.0], _vec3),
             "gyro_sf_fixed_ppm": (list, False, [0.0, 0.0, 0.0], _vec3),
+            "thermal_record": (str, False, None, None),
+            "thermal_record_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS),
             **{k: (_NUMVEC if vec else _NUM, False, None, _vec3_or(_nonneg if not vec else None))
                for k, (_, vec, _u) in IMU_KEYS.items()}},
     "thermal": {**{k: (_NUM, False, None, _nonneg if k in ("power_w", "sensor_resolution_c", "sensor_noise_c")
@@ -159,7 +161,9 @@ SCHEMA = {
                 "ramp_cpm": (_NUM, False, 1.0, _pos), "soak_s": (_NUM, False, 1800.0, _nonneg)},
     "calibration": {"duration_s": (_NUM, True, None, _pos), "profile": (str, True, None, lambda v: v in PROFILES),
                     "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
-                    "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean"))},
+                    "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean")),
+                    "records": (list, False, None, lambda v: len(v) > 0 and all(isinstance(x, str) for x in v)),
+                    "records_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS)},
     "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position", "gnss")),
                "rate_hz": (_NUM, False, 1.0, _pos), "sigma": (_NUM, False, None, _pos),
                "velocity_sigma_mps": (_NUM, False, 0.05, _pos),
@@ -291,6 +295,9 @@ def parse_scenario(d, name="scenario"):
         raise ScenarioError(f"{name}: this run would need about {need:.1f} GB ({n:.3g} IMU samples, a "
                             f"{cal['duration_s']:g} s calibration at {run['imu_rate_hz']:g} Hz); raise "
                             f"run.max_memory_gb (now {run['max_memory_gb']:g}) or shorten it")
+    for path in ([out["imu"]["thermal_record"]] if out["imu"]["thermal_record"] else []) + (cal["records"] or []):
+        if not Path(path).is_file():
+            raise ScenarioError(f"{name}: record {path} does not exist")
     rbf = [v for v in out["compensation"]["variants"] if v.startswith("rbf")]
     if rbf and cal["duration_s"] < 600.0:
         raise ScenarioError(f"{name}: calibration.duration_s = {cal['duration_s']:g} s is too short to calibrate "
@@ -368,6 +375,13 @@ def load_scenario(path):
         raise ScenarioError(f"{p}: not valid TOML ({e})") from None
     except OSError as e:
         raise ScenarioError(f"{p}: cannot read ({e.strerror})") from None
+    # record paths in the file are relative to the file
+    base = p.resolve().parent
+    imu, cal = d.get("imu"), d.get("calibration")
+    if isinstance(imu, dict) and isinstance(imu.get("thermal_record"), str):
+        imu["thermal_record"] = str(base / imu["thermal_record"])
+    if isinstance(cal, dict) and isinstance(cal.get("records"), list):
+        cal["records"] = [str(base / x) if isinstance(x, str) else x for x in cal["records"]]
     return parse_scenario(d, name=p.name)
 
 
@@ -511,6 +525,17 @@ def calibrate(scn):
     ref = static_earth_rate_b(site["latitude_deg"], rpy) if cal["reference"] == "earth-rate" else None
     models = {}
     kw = dict(method=comp["method"], n_centers=comp["centers"], affine=comp["affine"], rho=comp["rho"])
+    if cal["records"]:
+        # the user's real calibration runs; their earth rate is unknown here, so the drift is fitted relative
+        # to each run's level
+        from insthermal.records import read_record_csv
+
+        recs = [read_record_csv(p, gyro_unit=cal["records_gyro_unit"], carry=False) for p in cal["records"]]
+        if any(v.startswith("rbf") and "rate" not in v for v in comp["variants"]):
+            models["rbf"] = ThermalBiasModel(**kw).fit(recs)
+        if "rbf-rate+ekf" in comp["variants"]:
+            models["rbf-rate"] = ThermalBiasModel(inputs="temperature+rate", **kw).fit(recs)
+        return models, None
     if any(v.startswith("rbf") and "rate" not in v for v in comp["variants"]):
         models["rbf"] = ThermalBiasModel(**kw).fit(lab.record, reference_rate=ref)
     if "rbf-rate+ekf" in comp["variants"]:
@@ -540,9 +565,21 @@ def run_scenario(scn: Scenario, progress=None):
     tick("calibration")
     duration = run["duration_s"]
     traj = _trajectory(scn, duration)
-    sol = simulate_thermal(_profile(th), duration, tparams)
-    rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
-    reading = sensor_reading(sol, tparams, rng=rng_T if imu_s["noise"] else None)
+    if imu_s["thermal_record"]:
+        # replay: the unit's thermal bias and temperature are the ones measured in the user's record
+        from insthermal.records import read_record_csv
+        from sim.thermal import ThermalParams, replay_solution
+
+        rec_T = read_record_csv(imu_s["thermal_record"], gyro_unit=imu_s["thermal_record_gyro_unit"], carry=False)
+        sol = replay_solution(rec_T)
+        if sol.t_s[-1] < duration:
+            raise ScenarioError(f"{scn.name}: imu.thermal_record spans {sol.t_s[-1]:.0f} s, shorter than "
+                                f"run.duration_s = {duration:g} s")
+        reading = sensor_reading(sol, ThermalParams(sensor_noise_c=0.0, sensor_resolution_c=0.0))
+    else:
+        sol = simulate_thermal(_profile(th), duration, tparams)
+        rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
+        reading = sensor_reading(sol, tparams, rng=rng_T if imu_s["noise"] else None)
     # the records a lab would write: one IMU log shared by every variant, and the aiding
     imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
                         gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]),

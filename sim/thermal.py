@@ -28,7 +28,8 @@ from dataclasses import dataclass, field
 import control as ct
 import numpy as np
 
-__all__ = ["ThermalParams", "ThermalProfile", "ThermalSolution", "thermal_system", "simulate_thermal",
+__all__ = ["replay_solution",
+           "ThermalParams", "ThermalProfile", "ThermalSolution", "thermal_system", "simulate_thermal",
            "sensor_reading", "PROFILES"]
 
 PROFILES = ("warmup", "chamber", "constant")
@@ -199,9 +200,42 @@ class ThermalSolution:
                 raise ValueError(f"`{k}` must have shape {n}")
 
     def at(self, t_s):
-        """Linear interpolation to other times: dict of (N,) arrays (coil, rate, gradient, gradient rate)."""
-        return {k: np.interp(t_s, self.t_s, getattr(self, k))
-                for k in ("coil_c", "housing_c", "coil_rate_cps", "gradient_c", "gradient_rate_cps")}
+        """Linear interpolation to other times: dict of (N,) arrays (coil, rate, gradient, gradient rate, and a
+        replayed gyro thermal bias if the solution carries one)."""
+        out = {k: np.interp(t_s, self.t_s, getattr(self, k))
+               for k in ("coil_c", "housing_c", "coil_rate_cps", "gradient_c", "gradient_rate_cps")}
+        g = self.extras.get("gyro_thermal_rps")
+        if g is not None:
+            out["gyro_thermal_rps"] = np.column_stack([np.interp(t_s, self.t_s, g[:, i]) for i in range(3)])
+        return out
+
+
+def replay_solution(record, average_s=10.0):
+    """A thermal 'solution' that replays a measured record: its temperature as every node, and its own drift.
+
+    The thermal gyro bias of the simulated unit becomes the record's gyro, ``average_s`` averages with the
+    level (earth rate, turn-on bias) removed, as a function of time from the record's start; the
+    temperature profile is the record's sensor reading.
+
+    Parameters
+    ----------
+    record : insthermal.records.ThermalRecord
+    average_s : float
+        Averaging of the measured gyro (its white noise is not a thermal bias).
+
+    Returns
+    -------
+    ThermalSolution
+        With ``extras['gyro_thermal_rps']`` (K, 3) and ``extras['ambient_c']``.
+    """
+    from insthermal.records import block_average
+
+    t, T, g = block_average(record.t_s - record.t_s[0], record.temp_c, record.gyro, average_s)
+    g = g - g.mean(axis=0)
+    rate = np.gradient(T, t) if t.size > 1 else np.zeros_like(T)
+    z = np.zeros_like(T)
+    return ThermalSolution(t_s=t, coil_c=T, housing_c=T, sensor_node_c=T, coil_rate_cps=rate, gradient_c=z,
+                           gradient_rate_cps=z, extras={"ambient_c": T, "gyro_thermal_rps": g})
 
 
 def simulate_thermal(profile: ThermalProfile, duration_s, params: ThermalParams | None = None, dt_s=1.0):
