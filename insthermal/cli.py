@@ -189,6 +189,9 @@ def build_parser():
                     help="filter: unmodelled gyro scale factor + misalignment, ppm (µrad): covers turns")
     nv.add_argument("--init-pos-sigma", type=float, default=1.0, help="filter: initial position σ, m")
     nv.add_argument("--init-vel-sigma", type=float, default=0.01, help="filter: initial velocity σ, m/s")
+    nv.add_argument("--recalibrate", default=None, metavar="FIELD.json",
+                    help="with -m: smooth the run's residual-bias estimates (RTS) and write the model recalibrated "
+                         "on them (the bench model as the prior; unobserved axes kept)")
     nv.add_argument("--no-plots", action="store_true", help="do not write figures")
 
     cp = sub.add_parser("compare", help="error statistics of a solution against a reference (truth) solution")

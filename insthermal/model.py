@@ -211,7 +211,7 @@ class ThermalBiasModel:
         return X, g, t
 
     # --------------------------------------------------------------------- fit
-    def fit(self, records, reference_rate=None, gyro_unit="rad/s"):
+    def fit(self, records, reference_rate=None, gyro_unit="rad/s", sample_weight=None):
         """Fit the three axis networks.
 
         Parameters
@@ -224,6 +224,9 @@ class ThermalBiasModel:
             projection; per record if 2-D. Default: drift relative to each run's level.
         gyro_unit : str
             Unit of gyro arrays / DataFrames given here (records are SI already).
+        sample_weight : sequence of ndarray, shape (N_i, 3), optional
+            Per record, per sample and axis, non-negative weights (1/σ², relative): averaged with the
+            samples. Used by field recalibration to weigh the filter's estimates by their σ.
 
         Returns
         -------
@@ -239,15 +242,27 @@ class ThermalBiasModel:
             if ref.shape != (len(records), 3) or not np.all(np.isfinite(ref)):
                 raise ValueError(f"`reference_rate` must be finite, shape (3,) or ({len(records)}, 3), got "
                                  f"{np.shape(reference_rate)}")
-        Xs, Ys, G = [], [], []
+        if sample_weight is not None and len(sample_weight) != len(records):
+            raise ValueError(f"`sample_weight` must hold one array per record ({len(records)}), got "
+                             f"{len(sample_weight)}")
+        Xs, Ys, G, Ws = [], [], [], []
         for i, rec in enumerate(records):
             X, g, _ = self.training_data(rec)
+            if sample_weight is not None:
+                w = np.asarray(sample_weight[i], dtype=float)
+                if w.shape != (len(rec), 3) or np.any(~(w >= 0)) or not np.all(np.isfinite(w)):
+                    raise ValueError(f"`sample_weight[{i}]` must be ({len(rec)}, 3) non-negative finite numbers")
+                _, _, wa = block_average(rec.t_s, rec.temp_c, w, self.average_s)
+                if wa.shape[0] != X.shape[0]:
+                    raise ValueError("`sample_weight` does not align with the averaged samples")
+                Ws.append(wa)
             if ref is not None:
                 g = g - ref[i]
             Xs.append(X)
             Ys.append(g)
             G.append(np.full(X.shape[0], i))
         X, Y, groups = np.vstack(Xs), np.vstack(Ys), np.concatenate(G)
+        W = np.vstack(Ws) if Ws else None
         need = max(int(self.n_centers) if self.method == "uniform" else 1, 1) + len(records)
         if X.shape[0] < need:
             raise ValueError(
@@ -276,7 +291,8 @@ class ThermalBiasModel:
         for ax in range(3):
             net = self._new_net()
             w = None
-            net.fit(Xn, Yn[:, ax], groups=groups, candidates=cands)
+            w0 = None if W is None else W[:, ax]
+            net.fit(Xn, Yn[:, ax], groups=groups, candidates=cands, sample_weight=w0)
             if self.robust == "huber":
                 for _ in range(20):
                     r = Yn[:, ax] - net.predict(Xn, groups=groups)
@@ -284,7 +300,7 @@ class ThermalBiasModel:
                     if w is not None and np.max(np.abs(w_new - w)) < 1e-4:
                         break
                     w = w_new
-                    net.fit(Xn, Yn[:, ax], groups=groups, sample_weight=w, candidates=cands)
+                    net.fit(Xn, Yn[:, ax], groups=groups, sample_weight=w if w0 is None else w * w0, candidates=cands)
                 self.downweighted_[ax] = int(np.sum(w < 1.0)) if w is not None else 0
             fit_g = net.predict(Xn, groups=groups)
             res = Yn[:, ax] - fit_g
@@ -437,9 +453,11 @@ class ThermalBiasModel:
         }
 
     def save(self, path):
-        """Write the model as versioned JSON (floats round-trip exactly)."""
-        with open(path, "w", encoding="utf-8") as fh:
-            json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
+        """Write the model as versioned JSON (floats round-trip exactly), through a temporary file beside it."""
+        from insthermal.records import atomic_write
+
+        text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        atomic_write(path, lambda fh: fh.write(text))
 
     @classmethod
     def from_dict(cls, d, where="model"):

@@ -96,8 +96,10 @@ def cmd_navigate(a):
 
     inputs = [a.record] + [p for p in (a.model, a.position, a.velocity) if p] + \
         ([a.zupt] if a.zupt not in (None, "all") else [])
-    check_outputs([a.output], inputs)
+    check_outputs([a.output] + ([a.recalibrate] if a.recalibrate else []), inputs)
     check_output_dir(a.output)
+    if a.recalibrate and not a.model:
+        raise ValueError("--recalibrate needs the bench model (-m MODEL.json) as its prior")
     _positive(a.output_interval_s, "--output-interval-s")
     model = load_model(a.model) if a.model else None
     from insthermal.records import parse_column_map
@@ -149,7 +151,7 @@ def cmd_navigate(a):
                     accel_bias_temp_coeff=_coeffs(a.accel_temp_coeff, "--accel-temp-coeff", UG_TO_MPS2),
                     gyro_bias_rate_coeff=_coeffs(a.gyro_rate_coeff, "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
                     temp_coeff_tau_s=_positive(a.temp_coeff_tau_s, "--temp-coeff-tau-s"),
-                    gyro_sf_misalignment=None if sfm is None else sfm * 1e-6)
+                    gyro_sf_misalignment=None if sfm is None else sfm * 1e-6, smooth=bool(a.recalibrate))
     if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.accel_temp_coeff, a.gyro_rate_coeff)):
         raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "
                          "none")
@@ -160,6 +162,12 @@ def cmd_navigate(a):
         print(f"warning: {w.message}", file=sys.stderr)
     summ = sol.summary()
     summ["warnings"] = [str(w.message) for w in caught]
+    recal = None
+    if a.recalibrate:
+        from insthermal.recalibrate import field_samples, recalibrate
+
+        recal = recalibrate(model, field_samples(sol, name=str(a.record)))
+        summ["recalibration"] = {ax: v for ax, v in recal.report["axes"].items()}
     with staged_output_dir(a.output) as d:
         write_columns_csv(d / "solution.csv", sol.to_columns())
         write_json(d / "summary.json", summ)
@@ -177,6 +185,11 @@ def cmd_navigate(a):
     print(f"  final: {f['latitude_deg']:.7f}° {f['longitude_deg']:.7f}° {f['height_m']:.2f} m, "
           f"roll {f['roll_deg']:.4f}° pitch {f['pitch_deg']:.4f}° yaw {f['yaw_deg']:.4f}°")
     print(f"wrote {a.output}/solution.csv, summary.json" + ("" if a.no_plots else ", solution.png"))
+    if recal is not None:
+        recal.save(a.recalibrate)
+        for ax, v in recal.report["axes"].items():
+            print(f"  recalibration {ax}: {'updated' if v['recalibrated'] else 'kept'} ({v['why']})")
+        print(f"wrote {a.recalibrate}")
     return 0
 
 

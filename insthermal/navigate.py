@@ -34,7 +34,7 @@ from insthermal.rotation import euler_to_quat, quat_to_dcm, quat_to_euler
 from insthermal.strapdown import NavState, _mechanize_kernel
 from insthermal.units import DPH_TO_RPS
 
-__all__ = ["NavConfig", "NavSolution", "UpdateLog", "navigate", "NavigationWarning", "AIDING_ORDER"]
+__all__ = ["NavConfig", "NavSolution", "UpdateLog", "navigate", "NavigationWarning", "AIDING_ORDER", "rts_smooth"]
 
 AIDING_ORDER = ("position", "velocity", "zupt", "nhc")
 _DOF = {"position": 3, "velocity": 3, "zupt": 3, "nhc": 3}
@@ -94,6 +94,9 @@ class NavConfig:
         turn lasting τ.
     rotation_tau_s : float
         Duration of a typical turn or sweep, s.
+    smooth : bool
+        Keep the filter's transitions and covariances and run a Rauch–Tung–Striebel pass backward over
+        them: :attr:`NavSolution.smoothed` (bias estimates and σ using the whole run).
     gyro_bias_rate_coeff : tuple of 3, optional
         Sensitivity of the bias to the temperature *rate* (rad/s per °C/s; the Shupe term a
         temperature-only model leaves): the bias then moves at k·d²T/dt², covered like the
@@ -119,6 +122,7 @@ class NavConfig:
     gyro_sf_misalignment: float | None = None
     rotation_tau_s: float = 10.0
     gyro_bias_rate_coeff: tuple | None = None
+    smooth: bool = False
 
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
@@ -229,6 +233,10 @@ class NavSolution:
     prior_gyro_bias : ndarray, shape (K, 3) or None
     info : dict
         Name, filter, vertical channel, alignment, extrapolated samples, warnings.
+    smoothed : dict or None
+        With ``smooth``: ``gyro_bias`` (K, 3) total bias f(T) + b̂ smoothed over the whole run, rad/s;
+        ``sigma`` (K, n) smoothed 1σ; ``P_gyro_bias`` (K, 3, 3); ``temp_c`` and ``temp_rate_cps`` (K,)
+        epoch means of the record's temperature and its rate.
     """
 
     t_s: np.ndarray
@@ -249,6 +257,7 @@ class NavSolution:
     prior_P: np.ndarray | None = None
     prior_gyro_bias: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    smoothed: dict | None = None
 
     def __post_init__(self):
         k = self.t_s.shape[0]
@@ -406,6 +415,46 @@ def _event_epochs(a, t_s, t0, dt, name):
     return ends
 
 
+def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post):
+    """Rauch–Tung–Striebel pass over a closed-loop error-state filter's stored epochs.
+
+    In closed loop the error state is reset after every update: the estimate relative to the corrected
+    trajectory is zero, the prediction to the next epoch is zero, and the update's estimate x̂ₖ₊₁ is what
+    was fed back. The smoothed error relative to the corrected trajectory at k is then
+    x̂ˢₖ = Cₖ (x̂ˢₖ₊₁ + x̂ₖ₊₁) with Cₖ = Pₖ|ₖ Φₖ₊₁ᵀ Pₖ₊₁|ₖ⁻¹, and Pˢₖ = Pₖ|ₖ + Cₖ (Pˢₖ₊₁ − Pₖ₊₁|ₖ) Cₖᵀ
+    (Rauch, Tung & Striebel 1965; Groves 2nd ed. §3.4.2). The bias states are fed back by addition, so the
+    smoothed residual bias is b̂ₖ + x̂ˢₖ[9:12].
+
+    Parameters
+    ----------
+    Phi : ndarray, shape (K, n, n)
+        Transition into epoch k (from k − 1).
+    P_prior, P_post : ndarray, shape (K, n, n)
+        Covariance before and after the updates of epoch k.
+    x_upd : ndarray, shape (K, n)
+        The updates' estimate at each epoch (zero where none), before the feedback.
+    bias_post : ndarray, shape (K, 3)
+        The filter's accumulated residual gyro bias after each epoch's feedback, rad/s.
+
+    Returns
+    -------
+    bias : ndarray, shape (K, 3)
+        Smoothed residual gyro bias, rad/s.
+    P : ndarray, shape (K, n, n)
+        Smoothed covariance.
+    """
+    K, n = x_upd.shape
+    xs = np.zeros((K, n))
+    Ps = np.empty_like(P_post)
+    Ps[-1] = P_post[-1]
+    for k in range(K - 2, -1, -1):
+        C = np.linalg.solve(P_prior[k + 1].T, (P_post[k] @ Phi[k + 1].T).T).T
+        xs[k] = C @ (xs[k + 1] + x_upd[k + 1])
+        Ps[k] = P_post[k] + C @ (Ps[k + 1] - P_prior[k + 1]) @ C.T
+        Ps[k] = 0.5 * (Ps[k] + Ps[k].T)
+    return bias_post + xs[:, 9:12], Ps
+
+
 def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | None = None):
     """Run the filter-integrated INS over a record.
 
@@ -502,9 +551,14 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     else:
         raise ValueError(f"{name}: no initial position: give init_llh (--init-llh LAT,LON,H) or position fixes")
     v0 = np.zeros(3) if cfg.init_v_n is None else np.asarray(cfg.init_v_n, dtype=float)
-    if cfg.init_v_n is None and "velocity" in ev and ev["velocity"][0].t_s[0] - t0 <= 1.0:
-        v0 = ev["velocity"][0].v_n[0].copy()
     ekf_cfg = cfg.ekf
+    if cfg.init_v_n is None and "velocity" in ev and ev["velocity"][0].t_s[0] - t0 <= 1.0:
+        # started from the first velocity fix: the filter's initial velocity σ is at least that fix's
+        a = ev["velocity"][0]
+        v0 = a.v_n[0].copy()
+        import dataclasses
+
+        ekf_cfg = dataclasses.replace(ekf_cfg, vel_sigma_mps=max(ekf_cfg.vel_sigma_mps, float(a.sigma_mps[0].max())))
     if cfg.init_rpy is not None:
         rpy0 = np.asarray(cfg.init_rpy, dtype=float)
     else:
@@ -556,6 +610,12 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             warnings.warn(f"{a.name}: {multi} {kind} measurement(s) share an IMU sample with a later one and are not "
                           "used (aiding faster than the IMU?)", NavigationWarning, stacklevel=2)
 
+    if cfg.smooth and use_filter:
+        st_Phi = np.empty((K, dim, dim))
+        st_Pp = np.empty((K, dim, dim))
+        st_Pu = np.empty((K, dim, dim))
+        st_x = np.zeros((K, dim))
+        st_B = np.zeros((K, 3))
     Ssub = int(cfg.covariance_substeps)
     sums = np.zeros((Ssub, 12))
     out1 = np.empty((1, 10))
@@ -654,6 +714,9 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
                           s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a,
                           extra_attitude_psd=extra_att)
+            if cfg.smooth:
+                st_Phi[k] = ekf.kf.F
+                st_Pp[k] = ekf.P
             had = False
             for kind in AIDING_ORDER:
                 if kind not in at_epoch:
@@ -688,8 +751,13 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 if not u.skipped:
                     nis[k] = (0.0 if np.isnan(nis[k]) else nis[k]) + u.nis
                     nis_dof[k] += m_u
+            if cfg.smooth:
+                st_Pu[k] = ekf.P
+                st_x[k] = ekf.kf.x.reshape(-1)
             if had:
                 ekf.correct(s)
+            if cfg.smooth:
+                st_B[k] = ekf.gyro_bias_
             post[k] = s[:10]
             P = ekf.P
             sig[k] = np.sqrt(np.diag(P))
@@ -713,6 +781,19 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                       gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,
                       P_att=P_att, P_gyro_bias=P_bg, nis=nis, nis_dof=nis_dof, updates=updates, prior_state=prior_state,
                       prior_P=prior_P, prior_gyro_bias=prior_b, info=info)
+    if cfg.smooth and use_filter:
+        T_ep = rate_ep = None
+        if record.temp_c is not None:
+            cnt = ends - starts
+            idx = np.repeat(np.arange(K), cnt)
+            T_ep = np.bincount(idx, weights=record.temp_c, minlength=K) / cnt
+            r_full = temperature_rate(t_s, record.temp_c) if rate is None else rate
+            rate_ep = np.bincount(idx, weights=r_full, minlength=K) / cnt
+        bs, Ps = rts_smooth(st_Phi, st_Pp, st_Pu, st_x, st_B)
+        object.__setattr__(sol, "smoothed", {"gyro_bias": f_mean + bs, "sigma": np.sqrt(np.diagonal(Ps, axis1=1,
+                                                                                                   axis2=2)),
+                                             "P_gyro_bias": Ps[:, 9:12, 9:12].copy(), "temp_c": T_ep,
+                                             "temp_rate_cps": rate_ep})
     if use_filter:
         flags, ratio = sol.nis_monitor(cfg.nis_window)
         if flags.any():

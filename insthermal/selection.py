@@ -187,8 +187,11 @@ class SelectedModel:
                 "axes": [None if m is None else m.to_dict() for m in self.models]}
 
     def save(self, path):
-        with open(path, "w", encoding="utf-8") as fh:
-            json.dump(self.to_dict(), fh, indent=1, allow_nan=False)
+        """Write the model file (JSON) through a temporary file beside it."""
+        from insthermal.records import atomic_write
+
+        text = json.dumps(self.to_dict(), indent=1, allow_nan=False)
+        atomic_write(path, lambda fh: fh.write(text))
 
     @classmethod
     def from_dict(cls, d, where="model"):

@@ -220,7 +220,8 @@ def write_records(res: ScenarioResult, outdir):
     aid = scn["aiding"]
     llh = ",".join(repr(float(x)) for x in (np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
     r0 = ",".join(repr(float(x)) for x in np.degrees(traj.rpy(np.array([0]))[0]))
-    base = (f"insthermal navigate imu.csv --init-llh={llh} --init-rpy={r0} "
+    v0 = ",".join(repr(float(x)) for x in traj.v_n[0])
+    base = (f"insthermal navigate imu.csv --init-llh={llh} --init-rpy={r0} --init-vel={v0} "
             f"--output-interval-s {1.0 / aid['rate_hz']!r}")
     lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
     for v in scn["compensation"]["variants"]:

@@ -163,7 +163,8 @@ SCHEMA = {
                     "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
                     "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean")),
                     "records": (list, False, None, lambda v: len(v) > 0 and all(isinstance(x, str) for x in v)),
-                    "records_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS)},
+                    "records_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS),
+                    "field_runs": (int, False, 0, lambda v: 0 <= v <= 20)},
     "aiding": {"kind": (str, True, None, lambda v: v in ("none", "zupt", "position", "gnss")),
                "rate_hz": (_NUM, False, 1.0, _pos), "sigma": (_NUM, False, None, _pos),
                "velocity_sigma_mps": (_NUM, False, 0.05, _pos),
@@ -432,6 +433,9 @@ class ScenarioResult:
             # the 'rbf' key holds the rbf variant's errors (if run) and the model's figures
             out.setdefault("rbf", {}).update(train_nmse=_xyz(self.rbf["train_nmse"]),
                                              drift_reduction=_xyz(self.rbf["drift_reduction"]))
+            if "bench_drift_reduction" in self.rbf:
+                out["rbf"]["bench_drift_reduction"] = _xyz(self.rbf["bench_drift_reduction"])
+                out["rbf"]["recalibration"] = self.rbf["model"].report.get("recalibration")
             if "rate_train_nmse" in self.rbf:
                 out["rbf"]["rate_input"] = {"train_nmse": _xyz(self.rbf["rate_train_nmse"]),
                                             "drift_reduction": _xyz(self.rbf["rate_drift_reduction"])}
@@ -543,26 +547,48 @@ def calibrate(scn):
     return models, lab
 
 
-def run_scenario(scn: Scenario, progress=None):
-    """Run every variant of a scenario.
+def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
+    """The navigator's configuration of one variant: the filter tuned from the IMU specification and the
+    covering process noise (temperature coefficients, rate term, scale factor and misalignment).
 
-    Parameters
-    ----------
-    scn : Scenario
-    progress : callable, optional
-        Called with a short label after each stage (the CLI's progress bar).
+    ``residual_fraction``: the share of the thermal slope the RBF model is assumed to leave (10 % for a model
+    used at its calibration ambient; a field run with a bench model at another ambient is told more)."""
+    imu_s, th, aid = scn["imu"], scn["thermal"], scn["aiding"]
+    use_ekf = v.endswith("ekf")
+    cfg = _ekf_config(scn, spec, residual=model is not None) if use_ekf else None
+    extra_q = None
+    if use_ekf and model is not None and scn["ekf"]["rate_sigma_dph_per_cpm"] > 0:
+        k = scn["ekf"]["rate_sigma_dph_per_cpm"] * DPH_TO_RPS * 60.0
+        tau = scn["ekf"]["bias_tau_s"]
+        edge = 3 * cfg.gyro_bias_sigma[0]
 
-    Returns
-    -------
-    ScenarioResult
-    """
-    tick = progress or (lambda label: None)
+        def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):
+            return rbf_process_noise(rate, ex, (k,) * 3, (edge,) * 3, tau)
+
+    # the datasheet figure a user has: the accelerometer bias temperature coefficient
+    tc_a = (float(np.abs(spec.accel_tc_ug_per_c).max()) * UG_TO_MPS2,) * 3 if imu_s["thermal"] else None
+    # and the gyro's: the whole thermal slope for 'ekf', what the RBF leaves (10 %) for 'rbf+ekf'
+    k1 = np.abs(np.asarray(spec.gyro_k1_dph_per_c)) + 2 * 40.0 * np.abs(np.asarray(spec.gyro_k2_dph_per_c2))
+    tc_g = tuple((residual_fraction if model is not None else 1.0) * k1 * DPH_TO_RPS) if imu_s["thermal"] else None
+    # unmodelled scale factor + misalignment, from the datasheet (the states are optional)
+    sfm = (spec.gyro_misalign_urad * 1e-6 + spec.gyro_sf_ppm * 1e-6) * math.sqrt(2) if imu_s["noise"] else None
+    if use_ekf and scn["ekf"]["scale_factor_states"]:
+        sfm = spec.gyro_misalign_urad * 1e-6 * math.sqrt(2) if imu_s["noise"] else None
+    # the rate (Shupe) term: all of it without a rate input, a tenth with one (per °C/s)
+    kr = np.abs(np.asarray(spec.gyro_kr_dph_per_cpm)) * DPH_TO_RPS * 60.0
+    kr_g = tuple((0.1 if v == "rbf-rate+ekf" else 1.0) * kr) if imu_s["thermal"] else None
+    # a drift at k·dT/dt lasts as long as the temperature keeps moving one way: a chamber ramp, a warm-up
+    tau_T = ((th["high_c"] - th["low_c"]) / th["ramp_cpm"] * 60.0 if th["profile"] == "chamber" else 1200.0)
+    return NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
+                     gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a,
+                     gyro_bias_temp_coeff=tc_g, gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
+                     temp_coeff_tau_s=max(600.0, tau_T), **init, **extra)
+
+
+def _world(scn, spec, tparams, seed):
+    """One simulated run as the records a lab would write: trajectory, thermal truth and reading, the IMU record
+    (shared by every variant), its truth, the aiding and the initial state."""
     run, imu_s, th, aid = scn["run"], scn["imu"], scn["thermal"], scn["aiding"]
-    spec = imu_spec(scn)
-    tparams = thermal_params(scn)
-    variants = scn["compensation"]["variants"]
-    models, cal_lab = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
-    tick("calibration")
     duration = run["duration_s"]
     traj = _trajectory(scn, duration)
     if imu_s["thermal_record"]:
@@ -578,50 +604,71 @@ def run_scenario(scn: Scenario, progress=None):
         reading = sensor_reading(sol, ThermalParams(sensor_noise_c=0.0, sensor_resolution_c=0.0))
     else:
         sol = simulate_thermal(_profile(th), duration, tparams)
-        rng_T = np.random.default_rng(np.random.SeedSequence([run["seed"], 23]))
+        rng_T = np.random.default_rng(np.random.SeedSequence([seed, 23]))
         reading = sensor_reading(sol, tparams, rng=rng_T if imu_s["noise"] else None)
     # the records a lab would write: one IMU log shared by every variant, and the aiding
-    imu = ImuErrorModel(spec, seed=run["seed"], noise=imu_s["noise"], thermal=imu_s["thermal"],
+    imu = ImuErrorModel(spec, seed=seed, noise=imu_s["noise"], thermal=imu_s["thermal"],
                         gyro_bias_dph=tuple(imu_s["gyro_bias_dph"]), accel_bias_ug=tuple(imu_s["accel_bias_ug"]),
                         gyro_sf_ppm=tuple(imu_s["gyro_sf_fixed_ppm"]))
     m = int(round(run["imu_rate_hz"] / aid["rate_hz"]))
     record, truth = make_imu_record(traj, imu, sol, reading, m, name=f"{scn.name} IMU")
-    aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], run["seed"] + 101, aid["velocity_sigma_mps"],
+    aids = make_aiding(traj, truth, aid["kind"], aid["sigma"], seed + 101, aid["velocity_sigma_mps"],
                        nhc=aid["nhc"], nhc_sigma=aid["nhc_sigma_mps"], odometer_sigma=aid["odometer_sigma_mps"])
     init = dict(init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])), init_v_n=tuple(traj.v_n[0]),
                 init_rpy=tuple(initial_rpy(traj)), output_interval_s=m * traj.dt)
+    return traj, sol, reading, record, truth, aids, init
+
+
+def _field_recalibration(scn, spec, tparams, bench):
+    """``calibration.field_runs`` simulated field runs (same trajectory and aiding, test ambient, other seeds):
+    each one's smoothed rbf+ekf bias estimates recalibrate the model in turn."""
+    from insthermal.recalibrate import field_samples, recalibrate
+
+    model = bench
+    for j in range(scn["calibration"]["field_runs"]):
+        seed = scn["run"]["seed"] + 1000 + j
+        traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, seed)
+        # the bench model at another ambient leaves a third of the drift (the README's 3× at +5 °C): say so
+        cfg = variant_config(scn, spec, "rbf+ekf", model, init, residual_fraction=0.35, smooth=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            warnings.simplefilter("ignore", NavigationWarning)
+            nav = navigate(record, aids, model, cfg)
+        model = recalibrate(model, field_samples(nav, name=f"field run {j + 1} (seed {seed})"))
+    return model
+
+
+def run_scenario(scn: Scenario, progress=None):
+    """Run every variant of a scenario.
+
+    Parameters
+    ----------
+    scn : Scenario
+    progress : callable, optional
+        Called with a short label after each stage (the CLI's progress bar).
+
+    Returns
+    -------
+    ScenarioResult
+    """
+    tick = progress or (lambda label: None)
+    run = scn["run"]
+    spec = imu_spec(scn)
+    tparams = thermal_params(scn)
+    variants = scn["compensation"]["variants"]
+    models, cal_lab = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
+    tick("calibration")
+    traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, run["seed"])
+    bench = None
+    if models.get("rbf") is not None and scn["calibration"]["field_runs"]:
+        bench = models["rbf"]
+        models["rbf"] = _field_recalibration(scn, spec, tparams, bench)
+        tick("field recalibration")
     results = {}
     for v in variants:
         model = models.get("rbf-rate" if v == "rbf-rate+ekf" else "rbf") if v.startswith("rbf") else None
         use_ekf = v.endswith("ekf")
-        cfg = _ekf_config(scn, spec, residual=model is not None) if use_ekf else None
-        extra_q = None
-        if use_ekf and model is not None and scn["ekf"]["rate_sigma_dph_per_cpm"] > 0:
-            k = scn["ekf"]["rate_sigma_dph_per_cpm"] * DPH_TO_RPS * 60.0
-            tau = scn["ekf"]["bias_tau_s"]
-            edge = 3 * cfg.gyro_bias_sigma[0]
-
-            def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):
-                return rbf_process_noise(rate, ex, (k,) * 3, (edge,) * 3, tau)
-
-        # the datasheet figure a user has: the accelerometer bias temperature coefficient
-        tc_a = (float(np.abs(spec.accel_tc_ug_per_c).max()) * UG_TO_MPS2,) * 3 if imu_s["thermal"] else None
-        # and the gyro's: the whole thermal slope for 'ekf', what the RBF leaves (10 %) for 'rbf+ekf'
-        k1 = np.abs(np.asarray(spec.gyro_k1_dph_per_c)) + 2 * 40.0 * np.abs(np.asarray(spec.gyro_k2_dph_per_c2))
-        tc_g = tuple((0.1 if model is not None else 1.0) * k1 * DPH_TO_RPS) if imu_s["thermal"] else None
-        # unmodelled scale factor + misalignment, from the datasheet (the states are optional)
-        sfm = (spec.gyro_misalign_urad * 1e-6 + spec.gyro_sf_ppm * 1e-6) * math.sqrt(2) if imu_s["noise"] else None
-        if use_ekf and scn["ekf"]["scale_factor_states"]:
-            sfm = spec.gyro_misalign_urad * 1e-6 * math.sqrt(2) if imu_s["noise"] else None
-        # the rate (Shupe) term: all of it without a rate input, a tenth with one (per °C/s)
-        kr = np.abs(np.asarray(spec.gyro_kr_dph_per_cpm)) * DPH_TO_RPS * 60.0
-        kr_g = tuple((0.1 if v == "rbf-rate+ekf" else 1.0) * kr) if imu_s["thermal"] else None
-        # a drift at k·dT/dt lasts as long as the temperature keeps moving one way: a chamber ramp, a warm-up
-        tau_T = ((th["high_c"] - th["low_c"]) / th["ramp_cpm"] * 60.0 if th["profile"] == "chamber" else 1200.0)
-        ncfg = NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
-                         gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a,
-                         gyro_bias_temp_coeff=tc_g, gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
-                         temp_coeff_tau_s=max(600.0, tau_T), **init)
+        ncfg = variant_config(scn, spec, v, model, init)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("always", NavigationWarning)
@@ -656,7 +703,12 @@ def run_scenario(scn: Scenario, progress=None):
                 f = m.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
                 red = drift_reduction(any_res.t_s, b_true, b_true - f, 60.0)
                 if key == "rbf":
-                    rbf.update(train_nmse=m.train_nmse_, drift_reduction=red, model=m)
+                    rbf.update(train_nmse=getattr(m, "train_nmse_", np.full(3, np.nan)), drift_reduction=red,
+                               model=m)
+                    if bench is not None:
+                        fb = bench.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
+                        rbf.update(bench_drift_reduction=drift_reduction(any_res.t_s, b_true, b_true - fb, 60.0),
+                                   bench_model=bench)
                 else:
                     rbf.update(rate_train_nmse=m.train_nmse_, rate_drift_reduction=red, rate_model=m)
     thermal = {"t_s": sol.t_s, "coil_c": sol.coil_c, "housing_c": sol.housing_c,

@@ -1,0 +1,221 @@
+"""Field recalibration: the filter's smoothed bias estimates of a navigation run update the thermal model.
+
+A bench model is fitted once; on the vehicle the map from sensor temperature to bias shifts with ambient.
+With aiding that makes the biases observable (GNSS and manoeuvres), the residual-bias estimates of a run,
+smoothed backward in time (:func:`insthermal.navigate.rts_smooth`), are calibration samples:
+(temperature, f(T) + b̂ˢ, σˢ). Per axis, the updated model is fitted on
+
+- the bench model as the prior: its prediction on a grid over its calibrated range, with a spread
+  ``prior_sigma`` (how far a bench model is trusted at another ambient), and
+- the field samples, binned by temperature (the smoothed estimates are correlated in time: a bin keeps the
+  σ of its samples rather than shrinking by √n), weighted by 1/σ²,
+
+with one level per run (turn-on biases do not repeat). An axis the run did not observe (its field σ not
+smaller than the prior's spread — a parked vehicle's east axis) keeps the bench model exactly. The result is
+a per-axis model (:class:`insthermal.selection.SelectedModel`) whose report records the provenance: the
+bench fit and every field run (span, temperature range, samples, axes updated). Recalibrating a
+recalibrated model accumulates: its own prediction is the next prior.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from insthermal.model import ExtrapolationWarning, ThermalBiasModel
+from insthermal.records import ThermalRecord
+from insthermal.units import DPH_TO_RPS
+
+__all__ = ["FieldSamples", "field_samples", "recalibrate", "RecalibrationError"]
+
+
+class RecalibrationError(ValueError):
+    """A field run cannot be used for recalibration (inconsistent filter, no smoother, no temperature)."""
+
+
+@dataclass(frozen=True)
+class FieldSamples:
+    """Calibration samples from one filtered navigation run.
+
+    Attributes
+    ----------
+    t_s, temp_c, temp_rate_cps : ndarray, shape (K,)
+    bias : ndarray, shape (K, 3)
+        Total gyro bias f(T) + b̂ˢ (smoothed), rad/s.
+    sigma : ndarray, shape (K, 3)
+        Its smoothed 1σ, rad/s.
+    name : str
+    """
+
+    t_s: np.ndarray
+    temp_c: np.ndarray
+    temp_rate_cps: np.ndarray
+    bias: np.ndarray
+    sigma: np.ndarray
+    name: str = "field run"
+    prior_sigma: np.ndarray = None
+    """Median ratio of the smoothed to the forward σ of the residual bias per axis (3,): about 1 for an axis
+    the run did not observe (smoothing adds nothing), clearly below 1 for one it did."""
+
+
+def field_samples(sol, skip_s=30.0, name=None):
+    """The smoothed bias estimates of a solution as calibration samples.
+
+    Parameters
+    ----------
+    sol : insthermal.navigate.NavSolution
+        From ``navigate(..., config=NavConfig(smooth=True))`` on a record with a temperature column.
+    skip_s : float
+        Leave out the first seconds (the smoother has the whole run behind it, so little is needed).
+    name : str, optional
+
+    Raises
+    ------
+    RecalibrationError
+        Without a smoother or a temperature, or when the filter failed its consistency check (NIS monitor).
+    """
+    nm = name or sol.info.get("name", "field run")
+    if not sol.info.get("filter") or sol.smoothed is None:
+        raise RecalibrationError(f"{nm}: recalibration needs a filtered run with the smoother (NavConfig(smooth=True))")
+    if sol.smoothed.get("temp_c") is None:
+        raise RecalibrationError(f"{nm}: the record has no temperature_c column; nothing to calibrate against")
+    flags, ratio = sol.nis_monitor(sol.info.get("nis_window", 60))
+    if flags.any():
+        raise RecalibrationError(
+            f"{nm}: the filter failed its consistency check (the NIS monitor flagged {int(flags.sum())} epochs, "
+            f"windowed NIS/dof up to {np.nanmax(ratio):.2f}); its bias estimates are not calibration data")
+    keep = sol.t_s - sol.info.get("t0_s", sol.t_s[0]) >= skip_s
+    if keep.sum() < 10:
+        raise RecalibrationError(f"{nm}: fewer than 10 epochs after the first {skip_s:g} s")
+    sm = sol.smoothed
+    # what the filter alone knew at each epoch (its forward σ): smoothing brings no information to an
+    # unobserved state, so the ratio smoothed/forward tells which axes the run observed
+    ps = np.median(sm["sigma"][keep, 9:12] / sol.sigma[keep, 9:12], axis=0)
+    return FieldSamples(sol.t_s[keep], sm["temp_c"][keep], sm["temp_rate_cps"][keep], sm["gyro_bias"][keep],
+                        sm["sigma"][keep, 9:12], nm, ps)
+
+
+def _axis_models(model):
+    from insthermal.selection import SelectedModel
+
+    if isinstance(model, SelectedModel):
+        return list(model.models), dict(model.report)
+    return [model] * 3, {}
+
+
+def _bins(fs, width_c):
+    """Temperature bins of the field samples: mean temperature, σ-weighted bias, typical σ (not /√n)."""
+    lo = math.floor(fs.temp_c.min() / width_c) * width_c
+    k = np.floor((fs.temp_c - lo) / width_c).astype(int)
+    T, B, S = [], [], []
+    for b in np.unique(k):
+        m = k == b
+        w = 1.0 / fs.sigma[m] ** 2
+        T.append(fs.temp_c[m].mean())
+        B.append((w * fs.bias[m]).sum(axis=0) / w.sum(axis=0))
+        S.append(np.median(fs.sigma[m], axis=0))
+    return np.array(T), np.array(B), np.array(S)
+
+
+def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
+    """Update a thermal model with the samples of one or more field runs.
+
+    Parameters
+    ----------
+    bench : ThermalBiasModel or SelectedModel
+        The prior (a bench fit, or a model recalibrated before). Temperature-input models only.
+    runs : FieldSamples or sequence of FieldSamples
+    prior_sigma_dph : float or array_like (3,), optional
+        Spread of the prior per axis, deg/h (default: a quarter of the bench curve's span over its range,
+        at least 0.01 °/h — a bench model at another ambient misses by that much, see the README).
+    bin_c : float
+        Temperature bin of the field samples, °C.
+    grid : int
+        Points of the prior's pseudo-samples over its calibrated range.
+
+    Returns
+    -------
+    SelectedModel
+        Per axis the updated or the kept model; ``report['recalibration']`` holds the provenance.
+    """
+    from insthermal.selection import SelectedModel
+
+    runs = [runs] if isinstance(runs, FieldSamples) else list(runs)
+    if not runs:
+        raise RecalibrationError("no field runs given")
+    models, report = _axis_models(bench)
+    for i, m in enumerate(models):
+        if m is not None and m.uses_rate:
+            raise RecalibrationError(f"axis {'xyz'[i]}: recalibration of a temperature-rate model is not supported")
+    ref = next(m for m in models if m is not None)
+    lo, hi = float(ref.x_lo_[0]), float(ref.x_hi_[0])
+    Tg = np.linspace(lo, hi, grid)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ExtrapolationWarning)
+        prior = np.column_stack([np.zeros(grid) if m is None else m.predict(Tg)[:, i] for i, m in enumerate(models)])
+    if prior_sigma_dph is None:
+        ps = np.maximum(0.25 * np.ptp(prior, axis=0), 0.01 * DPH_TO_RPS)
+    else:
+        ps = np.broadcast_to(np.asarray(prior_sigma_dph, dtype=float) * DPH_TO_RPS, (3,)).copy()
+        if np.any(~(ps > 0)):
+            raise RecalibrationError(f"`prior_sigma_dph` must be positive, got {prior_sigma_dph!r}")
+    recs = [ThermalRecord(np.arange(grid, dtype=float), Tg, prior, name="bench prior")]
+    weights = [np.tile(1.0 / ps**2, (grid, 1))]
+    field_sig = []
+    span = []
+    for fs in runs:
+        T, B, S = _bins(fs, bin_c)
+        if T.size < 3:
+            raise RecalibrationError(f"{fs.name}: its temperature spans {np.ptp(fs.temp_c):.2f} °C, less than "
+                                     f"three {bin_c:g} °C bins")
+        recs.append(ThermalRecord(np.arange(T.size, dtype=float), T, B, name=fs.name))
+        weights.append(1.0 / S**2)
+        field_sig.append(np.median(fs.sigma, axis=0))
+        span.append((float(fs.temp_c.min()), float(fs.temp_c.max())))
+    sig = np.min(np.array(field_sig), axis=0)
+    # observed: the run knows the bias better than the prior model does, and the data taught its filter
+    # something (the smoother narrows σ by 10 % or more; an unobserved axis it leaves as it is)
+    ratios = [fs.prior_sigma for fs in runs if fs.prior_sigma is not None]
+    learnt = np.any([r < 0.9 for r in ratios], axis=0) if ratios else np.ones(3, dtype=bool)
+    observed = (sig < ps) & learnt
+    params = {k: v for k, v in ref.get_params().items()}
+    params.update(average_s=1.0, robust=None, median_window=0)
+    new = ThermalBiasModel(**params).fit(recs, sample_weight=[w / np.max(weights[0]) for w in weights]) \
+        if observed.any() else None
+    if new is not None:
+        # the level stays the prior's (a bench fit against the known earth rate is absolute; a field run's
+        # level is its own turn-on bias): shift each axis so that it agrees with the prior on average over the
+        # prior's range, and let the field data change the shape
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ExtrapolationWarning)
+            d = (prior - new.predict(Tg)).mean(axis=0)
+        for i in range(3):
+            new.nets_[i].bias_ += d[i] / new.y_half_[i]
+    out = [new if observed[i] else models[i] for i in range(3)]
+    prev = report.get("recalibration", {})
+    hist = list(prev.get("field_runs", []))
+    for fs, (a, b), s in zip(runs, span, field_sig, strict=True):
+        hist.append({"name": fs.name, "span_s": [float(fs.t_s[0]), float(fs.t_s[-1])],
+                     "temperature_c": [a, b], "epochs": int(fs.t_s.size),
+                     "median_sigma_dph": {ax: float(x / DPH_TO_RPS) for ax, x in zip("xyz", s, strict=True)},
+                     "axes_updated": [ax for ax, o in zip("xyz", observed, strict=True) if o],
+                     "utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")})
+    axes = {}
+    for i, ax in enumerate("xyz"):
+        base = report.get("axes", {}).get(ax, {})
+        fam = base.get("family", f"{ref.method} {ref.n_centers} centres")
+        axes[ax] = {**base, "family": fam + (" + field" if observed[i] else ""), "compensated": out[i] is not None,
+                    "recalibrated": bool(observed[i]),
+                    "why": (f"field σ {sig[i] / DPH_TO_RPS:.4f} < prior spread {ps[i] / DPH_TO_RPS:.4f} deg/h"
+                            if observed[i] else
+                            f"kept: field σ {sig[i] / DPH_TO_RPS:.4f} deg/h against prior spread "
+                            f"{ps[i] / DPH_TO_RPS:.4f} deg/h and the filter's own prior σ (the run did not observe "
+                            "this axis)")}
+    rep = {**report, "axes": axes,
+           "recalibration": {"bench": prev.get("bench", getattr(ref, "provenance_", {})),
+                             "prior_sigma_dph": [float(x / DPH_TO_RPS) for x in ps], "field_runs": hist}}
+    return SelectedModel(out, rep)

@@ -1,0 +1,142 @@
+"""Field recalibration from navigation runs (issue #14): the smoother, the update, do no harm, refusal."""
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from insthermal.navigate import NavConfig, navigate
+from insthermal.recalibrate import RecalibrationError, field_samples
+from insthermal.selection import load_model
+from sim import scenario as sc
+from sim.closedloop import judge
+from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrides
+
+warnings.filterwarnings("ignore", category=UserWarning)
+
+
+def _scn(name, *over, rate=20):
+    return with_overrides(load_scenario(SCENARIO_DIR / name).shortened(imu_rate_hz=rate),
+                          ["thermal.ambient_c=25.0", *over])
+
+
+@pytest.fixture(scope="module")
+def land():
+    """Bench at 20 °C; one field run and the test run at 25 °C, land vehicle with GNSS position + velocity."""
+    return run_scenario(_scn("land_vehicle_gnss.toml", "calibration.field_runs=1"))
+
+
+def test_one_field_run_lifts_the_drift_reduction(land):
+    s = land.summary()["rbf"]
+    red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
+    # x and y: at least 2× the bench model's reduction on the test run; z is never worse (the run barely
+    # learns it: its σ stays near the filter's prior, and its estimate carries a temperature-correlated error)
+    assert np.all(red[:2] >= 2 * bench[:2]), (red, bench)
+    assert red[2] >= 0.95 * bench[2]
+    prov = land.rbf["model"].report["recalibration"]
+    assert len(prov["field_runs"]) == 1 and {"x", "y"} <= set(prov["field_runs"][0]["axes_updated"])
+    assert prov["field_runs"][0]["temperature_c"][1] > 35.0
+
+
+def test_rbf_ekf_attitude_improves_with_the_recalibrated_model(land):
+    base = run_scenario(_scn("land_vehicle_gnss.toml")).summary()
+    new = land.summary()
+    for a in ("roll", "pitch", "yaw"):
+        assert new["rbf+ekf"]["attitude_error_deg"][a]["rms"] <= 1.02 * base["rbf+ekf"]["attitude_error_deg"][a]["rms"]
+    assert new["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] < base["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"]
+
+
+def test_static_field_run_does_no_harm():
+    res = run_scenario(_scn("static_warmup_zupt.toml", "calibration.field_runs=1"))
+    s = res.summary()["rbf"]
+    red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
+    assert np.all(red >= 0.95 * bench), (red, bench)
+    m, b = res.rbf["model"], res.rbf["bench_model"]
+    kept = [i for i, ax in enumerate("xyz") if not m.report["axes"][ax]["recalibrated"]]
+    assert kept, "a parked vehicle's vertical axis is not observed well enough in an hour"
+    T = np.linspace(20, 40, 50)
+    for i in kept:  # a kept axis is the bench model itself: the same numbers
+        np.testing.assert_array_equal(m.predict(T)[:, i], b.predict(T)[:, i])
+
+
+def test_an_inconsistent_field_run_is_refused():
+    scn = _scn("land_vehicle_gnss.toml")
+    spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
+    models, _ = sc.calibrate(scn)
+    traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 77)
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, smooth=True)
+    # tell the filter its fixes are 10× better than they are
+    import dataclasses
+
+    lie = [dataclasses.replace(a, sigma_m=a.sigma_m / 10) if a.kind == "position" else a for a in aids]
+    nav = navigate(record, lie, models["rbf"], cfg)
+    with pytest.raises(RecalibrationError, match="failed its consistency check"):
+        field_samples(nav)
+    with pytest.raises(RecalibrationError, match="needs a filtered run with the smoother"):
+        field_samples(navigate(record, aids, models["rbf"], NavConfig(**{**cfg.__dict__, "smooth": False})))
+
+
+def test_smoother_is_consistent_and_tighter_than_the_filter():
+    """NEES of the smoothed bias block over seeds inside its band; σ and errors below the forward filter's."""
+    scn = _scn("land_vehicle_gnss.toml", "run.duration_s=900.0")
+    spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
+    models, _ = sc.calibrate(scn)
+    runs = 20
+    nees_s, sig_f, sig_s = [], [], []
+    for seed in range(runs):
+        traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 500 + seed)
+        cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, smooth=True)
+        nav = navigate(record, aids, models["rbf"], cfg)
+        j = judge(nav, traj, truth)
+        e = nav.smoothed["gyro_bias"] - j.gyro_bias_true
+        P = nav.smoothed["P_gyro_bias"]
+        nees_s.append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(P), e))
+        sig_f.append(nav.sigma[:, 9:12].mean(axis=0))
+        sig_s.append(nav.smoothed["sigma"][:, 9:12].mean(axis=0))
+    anees = np.mean(nees_s, axis=0)
+    hi = chi2.ppf(0.975, 3 * runs) / runs
+    # never over-confident (the covering noise makes it pessimistic, as the forward filter is)
+    assert np.mean(anees < hi) > 0.9, anees.mean()
+    sf, ss = np.mean(sig_f, axis=0), np.mean(sig_s, axis=0)
+    assert np.all(ss < sf) and np.all(ss[:2] < 0.8 * sf[:2]), (ss, sf)
+
+
+def test_recalibration_accumulates_and_round_trips(land, tmp_path):
+    m1 = land.rbf["model"]
+    p = tmp_path / "field1.json"
+    m1.save(p)
+    again = load_model(p)
+    T = np.linspace(22, 38, 40)
+    np.testing.assert_array_equal(again.predict(T), m1.predict(T))
+    assert again.report["recalibration"]["field_runs"][0]["name"].startswith("field run 1")
+
+
+def test_cli_navigate_recalibrate(tmp_path):
+    text = (SCENARIO_DIR / "land_vehicle_gnss.toml").read_text().replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0")
+    text = text.replace("ambient_c = 21.0", "ambient_c = 25.0").replace("duration_s = 3600.0", "duration_s = 1800.0")
+    (tmp_path / "s.toml").write_text(text)
+    exe = [sys.executable, "-m", "insthermal.cli"]
+    r = subprocess.run(exe + ["simulate", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "--records",
+                              "--no-progress"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    rec = tmp_path / "out" / "records"
+    line = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
+    args = line.split()[1:] + ["--recalibrate", "field.json"]
+    # the bench model runs 5 °C off its calibration ambient: tell the filter it leaves a third of the drift
+    i = args.index("--gyro-temp-coeff")
+    args[i + 1] = ",".join(repr(3.5 * float(x)) for x in args[i + 1].split(","))
+    r = subprocess.run(exe + args, cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "recalibration x: updated" in r.stdout
+    m = load_model(rec / "field.json")
+    assert m.report["recalibration"]["field_runs"][0]["axes_updated"]
+    s = json.loads((rec / "nav_rbf_ekf" / "summary.json").read_text())
+    assert "recalibration" in s
+    # refusing without a bench model
+    r = subprocess.run(exe + ["navigate", "imu.csv", "--position", "position.csv", "--recalibrate", "f2.json",
+                              "-o", "x"], cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 2 and "needs the bench model" in r.stderr
