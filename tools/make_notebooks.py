@@ -220,6 +220,50 @@ print("yaw RMS [arcmin]:", {k: round(60 * x, 2) for k, x in yaw.items()})'''),
 ]
 
 
+NB4 = [
+    ("md", """# 04 — Beyond the bench: the filter recalibrates the thermal model
+
+The bench model was fitted on a warm-up at 20 °C. The vehicle runs at 25 °C: the map from sensor temperature
+to bias has moved (housing-mounted sensor, coil lag, rate term), and the bench model removes only a third of
+the drift. A field run with GNSS position and velocity makes the residual biases observable; smoothed
+backward in time (Rauch–Tung–Striebel over the closed-loop filter's own transitions) they become calibration
+samples weighted by their σ, and the bench model is their prior. An axis the run did not observe keeps the
+bench model. Then the test run (another seed, the same ambient) is compensated with the recalibrated model."""),
+    ("code", FAST + '''
+import warnings
+warnings.simplefilter("ignore")
+from insthermal import plots
+from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrides
+
+base = load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=10 if FAST else 20)
+if FAST:
+    base = base.shortened(duration_s=1800.0, calibration_s=3600.0)
+bench_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0"]))
+field_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0", "calibration.field_runs=1"]))
+sb, sf = bench_run.summary(), field_run.summary()
+print("thermal drift reduction on the test run, bench model:", {k: round(v, 1) for k, v in sb["rbf"]["drift_reduction"].items()})
+print("                          after one field run:       ", {k: round(v, 1) for k, v in sf["rbf"]["drift_reduction"].items()})
+for v in ("rbf", "rbf+ekf"):
+    a, b = sb[v]["attitude_error_deg"], sf[v]["attitude_error_deg"]
+    print(f"{v:<8} attitude RMS [arcmin] bench", [round(60 * a[x]["rms"], 3) for x in ("roll", "pitch", "yaw")],
+          "recalibrated", [round(60 * b[x]["rms"], 3) for x in ("roll", "pitch", "yaw")])'''),
+    ("md", "## The bias–temperature map before and after\n\nThe same calibration samples (the 20 °C bench run); "
+           "the recalibrated curve has moved towards what the field run at 25 °C saw."),
+    ("code", '''cal = field_run.records["calibration"] or bench_run.records["calibration"]
+bench = field_run.rbf["bench_model"]
+plots.bias_temperature_map(bench, [cal.record], title="bench model (fitted at 20 °C) on its calibration samples")'''),
+    ("code", '''recal = field_run.rbf["model"]
+for ax, r in recal.report["axes"].items():
+    print(ax, "updated" if r["recalibrated"] else "kept", "—", r["why"])
+plots.bias_temperature_map(recal, [bench_run.records["calibration"].record],
+                           title="recalibrated on one field run at 25 °C (samples: the 20 °C bench run)")'''),
+    ("code", '''red_b = np.array(list(sb["rbf"]["drift_reduction"].values()))
+red_f = np.array(list(sf["rbf"]["drift_reduction"].values()))
+assert np.all(red_f >= 0.95 * red_b) and np.all(red_f[:2] >= 2 * red_b[:2])
+print("provenance:", recal.report["recalibration"]["field_runs"][0])'''),
+]
+
+
 def build(cells, name):
     nb = nbf.v4.new_notebook()
     nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
@@ -232,3 +276,4 @@ if __name__ == "__main__":
     build(NB1, "01_rbf_temperature_model.ipynb")
     build(NB2, "02_residual_bias_ekf.ipynb")
     build(NB3, "03_end_to_end_strapdown.ipynb")
+    build(NB4, "04_field_recalibration.ipynb")
