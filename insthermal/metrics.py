@@ -139,3 +139,15 @@ def error_stats(err):
         "max": np.max(np.abs(e), axis=0),
         "final": e[-1],
     }
+
+
+def named_error_stats(err, names):
+    """:func:`error_stats` as a JSON-ready dict: name → rms / max / final (the ``summary.json`` layout).
+
+    Parameters
+    ----------
+    err : ndarray, shape (K, 3)
+    names : sequence of 3 str
+    """
+    st = error_stats(err)
+    return {n: {k: float(st[k][i]) for k in ("rms", "max", "final")} for i, n in enumerate(names)}

@@ -219,7 +219,7 @@ def compare_solutions(sol, ref):
         north/east/down, and with bias columns in both ``gyro_bias_error_dph`` → x/y/z.
     """
     from insthermal import earth
-    from insthermal.metrics import error_stats
+    from insthermal.metrics import named_error_stats
 
     t, tr = sol["time_s"], ref["time_s"]
     tol = 1e-6 * max(1.0, float(np.abs(tr).max()))
@@ -245,16 +245,12 @@ def compare_solutions(sol, ref):
     att = np.column_stack([sol[f"{a}_deg"][inside] - at(f"{a}_deg", angle=True) for a in ("roll", "pitch", "yaw")])
     att = (att + 180.0) % 360.0 - 180.0
 
-    def stats3(x, names):
-        st = error_stats(x)
-        return {n: {k: float(st[k][i]) for k in ("rms", "max", "final")} for i, n in enumerate(names)}
-
     out = {"epochs_compared": int(inside.sum()), "span_s": [float(t[0]), float(t[-1])],
-           "attitude_error_deg": stats3(att, ("roll", "pitch", "yaw")),
-           "position_error_m": stats3(pos, ("north", "east", "down"))}
+           "attitude_error_deg": named_error_stats(att, ("roll", "pitch", "yaw")),
+           "position_error_m": named_error_stats(pos, ("north", "east", "down"))}
     if all(f"gyro_bias_{a}_dph" in sol and f"gyro_bias_{a}_dph" in ref for a in "xyz"):
         b = np.column_stack([sol[f"gyro_bias_{a}_dph"][inside] - at(f"gyro_bias_{a}_dph") for a in "xyz"])
-        out["gyro_bias_error_dph"] = stats3(b, ("x", "y", "z"))
+        out["gyro_bias_error_dph"] = named_error_stats(b, ("x", "y", "z"))
     return out
 
 

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from insthermal.ekf import EKFConfig, rbf_process_noise
-from insthermal.metrics import drift_reduction, error_stats
+from insthermal.metrics import drift_reduction, named_error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
 from insthermal.navigate import NavConfig, NavigationWarning, navigate
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, GYRO_UNITS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
@@ -446,11 +446,6 @@ def _xyz(v):
     return {a: float(x) for a, x in zip("xyz", v, strict=True)}
 
 
-def _stats3(a, names):
-    st = error_stats(a)
-    return {n: {k: float(st[k][i]) for k in ("rms", "max", "final")} for i, n in enumerate(names)}
-
-
 def _trajectory(scn, duration_s):
     run, site, tr = scn["run"], scn["site"], scn["trajectory"]
     if tr["kind"] == "static":
@@ -682,10 +677,10 @@ def run_scenario(scn: Scenario, progress=None):
         e = nav.rpy - traj.rpy(idx)
         e[:, 2] = (e[:, 2] + np.pi) % (2 * np.pi) - np.pi
         att_deg = np.degrees(e)
-        summ = {"attitude_error_deg": _stats3(att_deg, ("roll", "pitch", "yaw")),
-                "position_error_m": _stats3(res.pos_err, ("north", "east", "down"))}
+        summ = {"attitude_error_deg": named_error_stats(att_deg, ("roll", "pitch", "yaw")),
+                "position_error_m": named_error_stats(res.pos_err, ("north", "east", "down"))}
         if use_ekf:
-            summ["gyro_bias_error_dph"] = _stats3(res.gyro_bias_err / DPH_TO_RPS, ("x", "y", "z"))
+            summ["gyro_bias_error_dph"] = named_error_stats(res.gyro_bias_err / DPH_TO_RPS, ("x", "y", "z"))
             summ["consistency"] = consistency(nav, res)
         results[v] = VariantResult(v, res.t_s, att_deg, res.pos_err, res.gyro_bias_true / DPH_TO_RPS,
                                    res.gyro_thermal_true / DPH_TO_RPS, res.gyro_bias_est / DPH_TO_RPS, summ,
