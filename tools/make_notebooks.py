@@ -241,8 +241,9 @@ if FAST:
 bench_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0"]))
 field_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0", "calibration.field_runs=1"]))
 sb, sf = bench_run.summary(), field_run.summary()
-print("thermal drift reduction on the test run, bench model:", {k: round(v, 1) for k, v in sb["rbf"]["drift_reduction"].items()})
-print("                          after one field run:       ", {k: round(v, 1) for k, v in sf["rbf"]["drift_reduction"].items()})
+for label, sm in (("bench model", sb), ("after one field run", sf)):
+    print(f"thermal drift reduction on the test run, {label:<20}",
+          {k: round(v, 1) for k, v in sm["rbf"]["drift_reduction"].items()})
 for v in ("rbf", "rbf+ekf"):
     a, b = sb[v]["attitude_error_deg"], sf[v]["attitude_error_deg"]
     print(f"{v:<8} attitude RMS [arcmin] bench", [round(60 * a[x]["rms"], 3) for x in ("roll", "pitch", "yaw")],
