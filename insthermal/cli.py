@@ -328,22 +328,33 @@ def _cmd_compensate(a):
         raise ValueError(f"{a.record}: already carries {', '.join(done)} (a compensated record?); compensating it "
                          "again would subtract the bias twice; use --force to do it anyway")
     g = np.column_stack([d[c] for c in ("gyro_x", "gyro_y", "gyro_z")]) * factor
-    t, T, g, keep = validate_series(d["time_s"], d["temperature_c"], g, a.record, drop_nonfinite=a.drop_nan)
+    # a row whose gyro is missing keeps its place: NaN out, flagged in `gyro_missing` (time and temperature are
+    # needed for every row)
+    g_nan = ~np.isfinite(g) & (np.isfinite(d["time_s"]) & np.isfinite(d["temperature_c"]))[:, None]
+    g_fill = np.where(g_nan, 0.0, g)
+    t, T, g, keep = validate_series(d["time_s"], d["temperature_c"], g_fill, a.record, drop_nonfinite=a.drop_nan)
+    g_nan = g_nan[keep]
     if a.skip_s is not None or a.until_s is not None:
         r = ThermalRecord(t, T, g, name=a.record).trim(a.skip_s, a.until_s)
         sel = np.isin(t, r.t_s)
         keep[np.flatnonzero(keep)[~sel]] = False
         t, T, g = r.t_s, r.temp_c, r.gyro
+        g_nan = g_nan[sel]
     r = ThermalRecord(t, T, g, name=a.record, gyro_unit=canonical_gyro_unit(a.gyro_unit))
     bias, flags = _predict(m, r)
     comp = (g - bias) / factor
     b = bias / factor
     if not (np.all(np.isfinite(comp)) and np.all(np.isfinite(b))):
         raise ValueError(f"{a.model}: the model predicts non-finite biases for {a.record}; nothing written")
+    comp[g_nan] = np.nan
+    added = {"bias_x": b[:, 0], "bias_y": b[:, 1], "bias_z": b[:, 2], "extrapolated": flags.astype(int)}
+    if g_nan.any():
+        added["gyro_missing"] = g_nan.any(axis=1).astype(int)
     rewrite_record_csv(a.record, a.output, keep,
-                       {cmap.get(c, c): comp[:, i] for i, c in enumerate(("gyro_x", "gyro_y", "gyro_z"))},
-                       {"bias_x": b[:, 0], "bias_y": b[:, 1], "bias_z": b[:, 2], "extrapolated": flags.astype(int)})
-    print(f"wrote {a.output}: {len(r)} rows, {int(flags.sum())} extrapolated")
+                       {cmap.get(c, c): comp[:, i] for i, c in enumerate(("gyro_x", "gyro_y", "gyro_z"))}, added)
+    print(f"wrote {a.output}: {len(r)} rows, {int(flags.sum())} extrapolated"
+          + (f", {int(g_nan.any(axis=1).sum())} with a missing gyro sample (NaN out, gyro_missing = 1)"
+             if g_nan.any() else ""))
     return 0
 
 
@@ -477,7 +488,7 @@ def _simulate(scn, a):
     else:
         print(_table(summary))
         what = ("series CSVs and figures" if "campaign" not in summary
-                else "runs.json (every seed) and spread_yaw_rms.png")
+                else "runs.json (every seed), spread_yaw_rms.png and campaign_metrics.png")
         print(f"wrote {a.output}/summary.json, {what}")
     return 0
 

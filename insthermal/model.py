@@ -380,10 +380,17 @@ class ThermalBiasModel:
         X = self.features(temp_c, t_s, temp_rate_cps)
         flags = self._out_of_range(X)
         if flags.any():
-            lo, hi = float(X[:, 0].min()), float(X[:, 0].max())
+            tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
+            out_d = np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=0)
+            parts = []
+            if out_d[0]:
+                parts.append(f"temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given "
+                             f"{float(X[:, 0].min()):.2f}–{float(X[:, 0].max()):.2f} °C")
+            if self.uses_rate and out_d[1]:
+                parts.append(f"temperature rate {60 * self.x_lo_[1]:.3f}–{60 * self.x_hi_[1]:.3f} °C/min; given "
+                             f"{60 * float(X[:, 1].min()):.3f}–{60 * float(X[:, 1].max()):.3f} °C/min")
             warnings.warn(
-                f"{int(flags.sum())} of {flags.size} samples outside the calibrated range "
-                f"(temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given {lo:.2f}–{hi:.2f} °C); "
+                f"{int(flags.sum())} of {flags.size} samples outside the calibrated range ({'; '.join(parts)}); "
                 f"extrapolation='{self.extrapolation}'",
                 ExtrapolationWarning,
                 stacklevel=2,

@@ -155,6 +155,23 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
         plots.bias_tracking(any_v.t_s, any_v.gyro_bias_true_dph, est, out / "gyro_bias.png",
                             sigma={k: s.sigma[:, 9:12] / DPH_TO_RPS for k, s in filt.items()},
                             title=f"gyro bias: true total bias and f(T) + b̂ removed (bands ±3σ)\n{what}")
+        plots.position_errors({k: (v.t_s, v.pos_err_m) for k, v in res.variants.items()}, out / "position_errors.png",
+                              title=f"position errors (symmetric log scale; bands ±3σ)\n{what}",
+                              sigma={k: s.sigma[:, 0:3] for k, s in filt.items()})
+        if scn["trajectory"]["kind"] == "manoeuvre":
+            tr = res.records["trajectory"]
+            idx = res.records["truth"].idx
+            from insthermal import earth
+
+            rn, re = earth.radii(float(tr.lat[0]))
+            north = (tr.lat[idx] - tr.lat[0]) * rn
+            east = (tr.lon[idx] - tr.lon[0]) * re * np.cos(tr.lat[0])
+            fixes = None
+            pos = next((a for a in res.records["aiding"] if a.kind == "position"), None)
+            if pos is not None:
+                fixes = ((pos.llh[:, 0] - tr.lat[0]) * rn, (pos.llh[:, 1] - tr.lon[0]) * re * np.cos(tr.lat[0]))
+            plots.trajectory_ne(north, east, out / "trajectory.png", title=f"trajectory (north–east)\n{what}",
+                                fixes=fixes)
         plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "housing": th["housing_c"],
                                               "coil": th["coil_c"], "sensor reading": th["sensor_c"]},
                                   out / "temperature.png")
@@ -287,6 +304,8 @@ def write_campaign(summaries, outdir):
         variants = summaries[0]["variants"]
         plots.campaign_spread({v: [60 * s[v]["attitude_error_deg"]["yaw"]["rms"] for s in summaries]
                                for v in variants}, out / "spread_yaw_rms.png")
+        plots.campaign_metrics(summaries, out / "campaign_metrics.png",
+                               title=f"{summaries[0]['scenario']}: attitude RMS over {len(summaries)} seeds")
     return agg
 
 

@@ -126,3 +126,43 @@ def test_plotting_leaves_the_backend_alone(tmp_path):
     assert matplotlib.get_backend() == before
     assert (tmp_path / "t.png").stat().st_size > 1000
     assert type(fig).__name__ == "Figure"
+
+
+def test_zero_model_round_trip_and_missing_gyro_rows(csvs, tmp_path, capsys):
+    """compensate twice (--force) with a zero model: time_s and every carried column byte for byte; a row with
+    a missing gyro sample stays, NaN out and flagged."""
+    d, (train, _) = csvs
+    model = tmp_path / "m.json"
+    assert main(["fit", str(train), "-o", str(model)]) == 0
+    doc = json.loads(model.read_text())
+    for ax in doc["axes"]:
+        net = ax["network"]
+        net["weights"] = [0.0] * len(net["weights"])
+        net["affine"] = [0.0] * len(net["affine"])
+        net["bias"] = 0.0
+        net["group_offsets"] = [0.0] * len(net.get("group_offsets", [0.0]))
+    doc["normalisation"]["y_mid"] = [0.0, 0.0, 0.0]
+    zero = tmp_path / "zero.json"
+    zero.write_text(json.dumps(doc))
+    lines = train.read_text().splitlines()
+    f = lines[7].split(",")
+    f[2] = ""  # one missing gyro_x sample
+    lines[7] = ",".join(f)
+    src = tmp_path / "src.csv"
+    src.write_text("\n".join(lines) + "\n")
+    once, twice = tmp_path / "once.csv", tmp_path / "twice.csv"
+    assert main(["compensate", str(src), "-m", str(zero), "-o", str(once)]) == 0
+    assert "1 with a missing gyro sample" in capsys.readouterr().out
+    assert main(["compensate", str(once), "-m", str(zero), "-o", str(twice), "--force"]) == 0
+    a = [r.split(",") for r in src.read_text().splitlines()]
+    b = [r.split(",") for r in twice.read_text().splitlines()]
+    assert len(a) == len(b)
+    hdr = a[0]
+    carried = [i for i, h in enumerate(hdr) if not h.startswith("gyro_")]
+    for ra, rb in zip(a, b, strict=True):
+        assert [ra[i] for i in carried] == [rb[i] for i in carried]
+    assert b[7][2] == "nan" and b[7][-1] == "1" and b[0][-1] == "gyro_missing"
+    for ra, rb in zip(a[1:], b[1:], strict=True):  # a zero model changes no gyro value
+        for i in (2, 3, 4):
+            if ra[i]:
+                assert float(rb[i]) == float(ra[i])
