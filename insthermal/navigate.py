@@ -359,6 +359,14 @@ class NavSolution:
                 out[k] = self.info[k]
         return out
 
+    def to_frame(self):
+        """The ``solution.csv`` columns as a pandas DataFrame (pandas is optional)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_frame() needs pandas: pip install pandas") from None
+        return pd.DataFrame(self.to_columns())
+
     def to_columns(self):
         """The ``solution.csv`` columns (edge units) as a dict of (K,) arrays."""
         rpy = np.degrees(self.rpy)
