@@ -1223,19 +1223,17 @@ def find_glitches(t_s, temp_c, gyro, max_temp_rate_cps=1.0, spike_sigma=50.0, bl
     g = np.asarray(gyro, dtype=float)
     n = t.size
     temp_bad = np.zeros(n, dtype=bool)
-    if n >= 3:
-        # the sensor holds its value between updates: compare with the neighbouring *different* readings
-        rate = np.abs(np.diff(T)) / np.maximum(np.diff(t), 1e-12)
+    ch = np.flatnonzero(np.diff(T) != 0) + 1  # where a new reading appears (a logger holds the last one)
+    if ch.size >= 2:
+        # the rate of each change over the time since the previous change: a held 1 Hz reading logged at 1 kHz
+        # steps by 0.01 °C after a second, not in a millisecond
+        prev_t = t[np.r_[0, ch[:-1]]]
+        rate = np.abs(T[ch] - T[ch - 1]) / np.maximum(t[ch] - prev_t, 1e-12)
         jump = rate > max_temp_rate_cps
-        pre = np.r_[False, jump]
-        post = np.r_[jump, False]
-        # a glitch run: entered by a jump and left by one, within 60 s
-        idx = np.flatnonzero(pre)
-        for i in idx:
-            j = np.searchsorted(t, t[i] + 60.0)
-            out = np.flatnonzero(post[i:j])
-            if out.size:
-                temp_bad[i:i + out[0] + 1] = True
+        for k in np.flatnonzero(jump):
+            # entered by a jump and left by the next change if that is a jump back within 60 s
+            if k + 1 < ch.size and jump[k + 1] and t[ch[k + 1]] - t[ch[k]] <= 60.0:
+                temp_bad[ch[k]:ch[k + 1]] = True
     gyro_bad = np.zeros(n, dtype=bool)
     m = (n // block) * block
     if m >= block:

@@ -222,3 +222,19 @@ def test_glitches_are_reported_and_kept_out_of_the_fit(good, tmp_path, capsys):
     a, b = json.loads(out.read_text()), json.loads(m.read_text())
     assert a["valid_range"]["temperature_c"] == pytest.approx(b["valid_range"]["temperature_c"], abs=0.05)
     assert main(["fit", str(bad), "-o", str(tmp_path / "g2.json"), "--glitch", "error"]) == 2
+
+
+def test_a_held_temperature_at_a_high_rate_is_not_a_glitch():
+    """A 1 Hz reading held in a 1 kHz log steps by 0.01 °C in a millisecond: that is not a jump."""
+    from insthermal.records import find_glitches
+
+    t = np.arange(0.0, 600.0, 0.001)
+    T_1hz = np.round((20 + 10 * (1 - np.exp(-np.arange(601) / 300))) / 0.01) * 0.01
+    T = T_1hz[np.floor(t).astype(int)]
+    g = 1e-6 * np.random.default_rng(1).standard_normal((t.size, 3))
+    tb, gb = find_glitches(t, T, g)
+    assert not tb.any() and gb.sum() == 0
+    T2 = T.copy()
+    T2[(t >= 300) & (t < 301)] = 1000.0  # one bad reading, held for its second
+    tb, _ = find_glitches(t, T2, g)
+    assert tb.sum() == 1000 and tb[(t >= 300) & (t < 301)].all()
