@@ -15,9 +15,13 @@ from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario
 RUNS = 20
 
 
-def _campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None):
+def _campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None, over=()):
+    from sim.scenario import with_overrides
+
     base = load_scenario(SCENARIO_DIR / name).shortened(duration_s=duration_s, calibration_s=calibration_s,
                                                         imu_rate_hz=imu_rate_hz)
+    if over:
+        base = with_overrides(base, list(over))
     cfg = {k: dict(v) for k, v in base.cfg.items()}
     cfg["compensation"]["variants"] = [variant]
     if aid_rate_hz:
@@ -96,3 +100,4 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     # turns rotate about, where the scale factor is not modelled) within 10×
     err = np.sqrt(np.mean((best.gyro_bias_est_dph - best.gyro_bias_true_dph)[late] ** 2, axis=0))
     assert np.all(err[:2] <= 5 * 0.005) and err[2] <= 10 * 0.005, err
+
