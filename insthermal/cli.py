@@ -149,6 +149,12 @@ def build_parser():
                     help="velocity fixes: time_s, v_north_mps, v_east_mps, v_down_mps[, sigma_mps]")
     nv.add_argument("--zupt", default=None, metavar="all|INTERVALS.csv",
                     help="zero-velocity updates over the whole record, or over start_s, end_s intervals")
+    nv.add_argument("--nhc", action="store_true",
+                    help="non-holonomic constraints of a land vehicle (no lateral or vertical velocity in body axes)")
+    nv.add_argument("--nhc-sigma", type=float, default=0.05, help="σ of the constraints (side slip, suspension), m/s")
+    nv.add_argument("--odometer", default=None, metavar="ODO.csv",
+                    help="odometer speeds: time_s, speed_mps[, sigma_mps] (forward body velocity)")
+    nv.add_argument("--odometer-sigma", type=float, default=0.05, help="odometer σ where the file has none, m/s")
     nv.add_argument("--position-sigma", type=float, default=1.0, help="position σ where the file has none, m")
     nv.add_argument("--velocity-sigma", type=float, default=0.05, help="velocity σ where the file has none, m/s")
     nv.add_argument("--zupt-sigma", type=float, default=0.01, help="ZUPT σ (residual motion), m/s")

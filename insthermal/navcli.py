@@ -94,7 +94,7 @@ def cmd_navigate(a):
     )
     from insthermal.selection import load_model
 
-    inputs = [a.record] + [p for p in (a.model, a.position, a.velocity) if p] + \
+    inputs = [a.record] + [p for p in (a.model, a.position, a.velocity, a.odometer) if p] + \
         ([a.zupt] if a.zupt not in (None, "all") else [])
     check_outputs([a.output] + ([a.recalibrate] if a.recalibrate else []), inputs)
     check_output_dir(a.output)
@@ -122,6 +122,17 @@ def cmd_navigate(a):
                                             "ZUPT (whole record)"))
         else:
             aids.append(read_zupt_csv(a.zupt, a.zupt_rate, a.zupt_sigma))
+    if a.odometer:
+        from insthermal.records import read_odometer_csv
+
+        aids.append(read_odometer_csv(a.odometer, _positive(a.odometer_sigma, "--odometer-sigma"),
+                                      _positive(a.nhc_sigma, "--nhc-sigma") if a.nhc else None))
+    elif a.nhc:
+        from insthermal.records import BodyVelocity
+
+        step = _positive(a.output_interval_s, "--output-interval-s")
+        t_c = np.arange(rec.t0_s + step, rec.t_s[-1] + 1e-9, step)
+        aids.append(BodyVelocity.constraints(t_c, _positive(a.nhc_sigma, "--nhc-sigma"), name="NHC"))
     init_llh = None
     if a.init_llh:
         la, lo, h = _triple(a.init_llh, "--init-llh")

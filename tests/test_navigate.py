@@ -265,3 +265,39 @@ def test_nav_record_checks():
         NavRecord(t, np.zeros((10, 3)), np.zeros((3, 10)))
     with pytest.raises(ValueError, match="NaN/inf"):
         NavRecord(t, np.full((10, 3), np.nan), np.zeros((10, 3)))
+
+
+def test_navigate_cli_with_nhc_and_odometer(tmp_path):
+    """A land vehicle dead-reckoning on NHC + odometer from files: the position stays within metres."""
+    from insthermal.records import write_columns_csv as w
+
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 600.0, 20, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=3))
+    cols = {"time_s": rec.t_s}
+    for i, a in enumerate("xyz"):
+        cols[f"gyro_{a}"] = rec.dtheta[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"accel_{a}"] = rec.dv[:, i]
+    w(tmp_path / "imu.csv", cols)
+    from insthermal.rotation import quat_to_dcm
+
+    idx = truth.idx
+    vb = np.einsum("kji,kj->ki", quat_to_dcm(traj.q_nb[idx]), traj.v_n[idx])
+    odo = vb[:, 0] + 0.05 * np.random.default_rng(8).standard_normal(idx.size)  # an odometer of 0.05 m/s
+    w(tmp_path / "odo.csv", {"time_s": idx * traj.dt, "speed_mps": odo})
+    from sim.closedloop import initial_rpy
+
+    r0 = ",".join(repr(float(x)) for x in np.degrees(initial_rpy(traj)))
+    out = tmp_path / "nav"
+    assert main(["navigate", str(tmp_path / "imu.csv"), "--increments", "--nhc", "--odometer",
+                 str(tmp_path / "odo.csv"), "--init-llh", f"40,{float(np.degrees(traj.lon[0]))!r},{float(traj.h[0])!r}",
+                 "--init-rpy", r0, "--init-vel", "0,0,0", "-o", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    # the constraints hold exactly in this world (told 0.05 m/s), the odometer within its σ: NIS below 3, never
+    # above its band
+    assert s["aiding"]["nhc"]["used"] == 600 and 0.5 < s["aiding"]["nhc"]["mean_nis"] < 3.5
+    from insthermal.navcli import _read_solution
+
+    sol = _read_solution(out / "solution.csv")
+    lat_err = (np.radians(sol["latitude_deg"]) - traj.lat[idx]) * 6.37e6
+    assert np.abs(lat_err).max() < 20.0
