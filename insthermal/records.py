@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import warnings
 from dataclasses import dataclass, field
 
@@ -1084,6 +1085,56 @@ class staged_output_dir:
         return False
 
 
+def _spec(v):
+    return "%.15g" if np.asarray(v).dtype.kind == "f" else "%d"
+
+
+def _rewrite_chunk(bodies, kp, rep_vals, add_vals, layout):
+    """The output text of one chunk of data lines (a top-level function: it runs in worker processes too)."""
+    nk = int(np.count_nonzero(kp))
+    sep, ending, nfield = layout["sep"], layout["ending"], layout["nfield"]
+    fmt_r, fmt_a = ",".join(layout["spec_r"]), ",".join(layout["spec_a"])
+
+    def rows(fmt, arrays):
+        if not arrays:
+            return [""] * nk
+        return [fmt % t for t in zip(*(v.tolist() for v in arrays), strict=True)]
+
+    tails = rows(fmt_a, add_vals)
+    cols = layout["cols"]
+    if layout["contiguous"]:
+        rtx = rows(fmt_r, rep_vals)
+        c0, c1 = cols[0], cols[-1] + 1
+    else:
+        rc = [(c, list(map(sp.__mod__, v.tolist()))) for c, v, sp in zip(cols, rep_vals, layout["spec_r"],
+                                                                           strict=True)]
+    buf = []
+    jj = 0
+    for body, k in zip(bodies, kp.tolist(), strict=True):
+        if not k:
+            continue
+        fields = body.split(",")
+        quoted = len(fields) != nfield and '"' in body
+        if quoted:
+            # a quoted field with a comma inside: the only case a plain split gets wrong
+            fields = next(csv.reader([body]))
+        if layout["contiguous"] and not quoted:
+            fields[c0:c1] = [rtx[jj]]
+        elif layout["contiguous"]:
+            fields[c0:c1] = rtx[jj].split(",")
+        else:
+            for c, vals in rc:
+                fields[c] = vals[jj]
+        if quoted:
+            sio = io.StringIO()
+            csv.writer(sio, lineterminator="").writerow(fields)
+            buf.append(sio.getvalue() + sep + tails[jj])
+        else:
+            buf.append(",".join(fields) + sep + tails[jj])
+        jj += 1
+    return ending.join(buf) + ending if buf else ""
+
+
 def rewrite_record_csv(src, dst, keep, replace, added):
     """Copy a record CSV line by line, replacing some columns' numbers and appending columns.
 
@@ -1121,31 +1172,28 @@ def rewrite_record_csv(src, dst, keep, replace, added):
         rep = sorted(((idx[c], np.asarray(v)) for c, v in replace.items()), key=lambda x: x[0])
         add = [np.asarray(v) for v in added.values()]
         cols_r = [c for c, _ in rep]
-        contiguous = bool(rep) and cols_r == list(range(cols_r[0], cols_r[0] + len(cols_r)))
-
-        def spec(v):
-            return "%.15g" if v.dtype.kind == "f" else "%d"
-
-        fmt_r = ",".join(spec(v) for _, v in rep)
-        fmt_a = ",".join(spec(v) for v in add)
-
-        def rows(fmt, arrays, j, nk):
-            if not arrays:
-                return [""] * nk
-            return [fmt % t for t in zip(*(v[j:j + nk].tolist() for v in arrays), strict=True)]
-
-        def texts(v):
-            return list(map(spec(v).__mod__, v.tolist()))
-
-        sep = "," if added else ""
+        layout = {"cols": cols_r, "nfield": len(header), "sep": "," if added else "",
+                  "contiguous": bool(rep) and cols_r == list(range(cols_r[0], cols_r[0] + len(cols_r))),
+                  "spec_r": [_spec(v) for _, v in rep], "spec_a": [_spec(v) for v in add]}
+        sep = layout["sep"]
         ending = "\r\n" if header_line.endswith("\r\n") else "\n"
-        nfield = len(header)
+        layout["ending"] = ending
+        # the formatting is the work: on a large file, two processes format the chunks in turn
+        pool = None
+        if K > 1_000_000 and (os.cpu_count() or 1) > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            pool = ProcessPoolExecutor(max_workers=min(2, os.cpu_count()),
+                                       mp_context=multiprocessing.get_context("spawn"))
 
         def write(out):
             import itertools
+            from collections import deque
 
             out.write(header_line.rstrip("\r\n") + sep + ",".join(added) + ending)
             i = j = 0
+            pending = deque()
             while True:
                 chunk = list(itertools.islice(fh, 200_000))
                 if not chunk:
@@ -1156,44 +1204,27 @@ def rewrite_record_csv(src, dst, keep, replace, added):
                     raise ValueError(f"{name}: more data rows than were read; the file changed while being read")
                 kp = keep[i:i + len(bodies)]
                 nk = int(kp.sum())
-                tails = rows(fmt_a, add, j, nk)
-                if contiguous:
-                    rtx = rows(fmt_r, [v for _, v in rep], j, nk)
-                    c0, c1 = cols_r[0], cols_r[-1] + 1
+                args = (bodies, kp, [v[j:j + nk] for _, v in rep], [v[j:j + nk] for v in add], layout)
+                if pool is None:
+                    out.write(_rewrite_chunk(*args))
                 else:
-                    rc = [(c, texts(v[j:j + nk])) for c, v in rep]
-                buf = []
-                jj = 0
-                for body, k in zip(bodies, kp.tolist(), strict=True):
-                    if not k:
-                        continue
-                    fields = body.split(",")
-                    quoted = len(fields) != nfield and '"' in body
-                    if quoted:
-                        # a quoted field with a comma inside: the only case a plain split gets wrong
-                        fields = next(csv.reader([body]))
-                    if contiguous and not quoted:
-                        fields[c0:c1] = [rtx[jj]]
-                    elif contiguous:
-                        fields[c0:c1] = rtx[jj].split(",")
-                    else:
-                        for c, vals in rc:
-                            fields[c] = vals[jj]
-                    if quoted:
-                        sio = io.StringIO()
-                        csv.writer(sio, lineterminator="").writerow(fields)
-                        buf.append(sio.getvalue() + sep + tails[jj])
-                    else:
-                        buf.append(",".join(fields) + sep + tails[jj])
-                    jj += 1
-                if buf:
-                    out.write(ending.join(buf) + ending)
+                    pending.append(pool.submit(_rewrite_chunk, *args))
+                    while len(pending) > 3:  # bounded memory: at most a few chunks in flight
+                        out.write(pending.popleft().result())
                 i += len(bodies)
                 j += nk
+            while pending:
+                out.write(pending.popleft().result())
             if j != K:
                 raise ValueError(f"{name}: {j} data rows written, {K} expected; the file changed while being read")
 
-        atomic_write(dst, write)
+        try:
+            atomic_write(dst, write)
+        finally:
+            if pool is not None:
+                pool.shutdown(cancel_futures=True)
+        return
+
 
 
 GLITCH_POLICIES = ("exclude", "keep", "error")
