@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import warnings
 
@@ -538,8 +539,25 @@ def _cmd_demo(a):
     return _simulate(scn, a)
 
 
+_TRIPLES = ("--init-llh", "--init-rpy", "--init-vel", "--gyro-temp-coeff", "--accel-temp-coeff", "--gyro-rate-coeff")
+
+
+def _join_negative_values(argv):
+    """``--init-llh -35,20,100`` → ``--init-llh=-35,20,100``: argparse takes a leading minus for an option."""
+    out, i = [], 0
+    while i < len(argv):
+        if argv[i] in _TRIPLES and i + 1 < len(argv) and re.match(r"^-[\d.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(argv[i])
+        i += 1
+    return out
+
+
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
+    argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
     a = build_parser().parse_args(argv)
     from insthermal.navcli import cmd_compare, cmd_navigate
 

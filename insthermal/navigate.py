@@ -805,9 +805,13 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     if use_filter:
         flags, ratio = sol.nis_monitor(cfg.nis_window)
         if flags.any():
+            low = np.nanmax(ratio[flags]) < 1.0
+            why = ("the measurements are better than it is told (their σ too large, or the truth too perfect): "
+                   "its σ are pessimistic" if low else "its σ are not to be trusted there")
             warnings.warn(f"{name}: the filter disagrees with its measurements: the NIS over {cfg.nis_window} "
                           f"epochs leaves its χ² band (1 % false alarms a run) at {int(flags.sum())} epoch(s), "
                           f"first at "
-                          f"t = {sol.t_s[flags][0]:.1f} s (windowed NIS/dof up to {np.nanmax(ratio):.2f}); "
-                          "its σ are not to be trusted there", NavigationWarning, stacklevel=2)
+                          f"t = {sol.t_s[flags][0]:.1f} s (windowed NIS/dof "
+                          f"{'at most' if low else 'up to'} {np.nanmax(ratio[flags]):.2f}); "
+                          f"{why}", NavigationWarning, stacklevel=2)
     return sol

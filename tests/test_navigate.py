@@ -301,3 +301,14 @@ def test_navigate_cli_with_nhc_and_odometer(tmp_path):
     sol = _read_solution(out / "solution.csv")
     lat_err = (np.radians(sol["latitude_deg"]) - traj.lat[idx]) * 6.37e6
     assert np.abs(lat_err).max() < 20.0
+
+
+def test_southern_latitudes_and_negative_angles_parse(tmp_path):
+    """``--init-llh -35,20,0`` (a leading minus) is a value, not an option."""
+    from insthermal.cli import _join_negative_values
+
+    assert _join_negative_values(["navigate", "r.csv", "--init-llh", "-35,20,0", "--init-rpy", "-1,2,-3", "-o", "x"]) \
+        == ["navigate", "r.csv", "--init-llh=-35,20,0", "--init-rpy=-1,2,-3", "-o", "x"]
+    good = _nav_csv(tmp_path / "imu.csv")
+    assert main(["navigate", str(good), "--init-llh", "-35,116,0", "--init-rpy", "0,0,-20", "-o",
+                 str(tmp_path / "o")]) == 0
