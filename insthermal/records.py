@@ -89,7 +89,7 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
     keep = ~bad
     if bad.any():
         idx = np.flatnonzero(bad)
-        msg = f"{name}: {idx.size} row(s) with NaN/inf values at data rows {_runs(idx)}"
+        msg = f"{name}: {idx.size} row(s) with NaN/inf values at rows {_runs(idx + 2)} (1-based, header = row 1)"
         if not drop_nonfinite:
             raise ValueError(msg + " (use drop_nonfinite / --drop-nan to drop them)")
         warnings.warn(msg + "; dropped", RecordWarning, stacklevel=2)
@@ -102,7 +102,8 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
         kind = "duplicate" if np.all(dt[k] == 0) else "non-monotonic"
         raise ValueError(
             f"{name}: `time_s` must be strictly increasing; {k.size} {kind} timestamp(s), "
-            f"first at data row {k[0] + 2} (t = {float(t[k[0] + 1])!r} s after {float(t[k[0]])!r} s)"
+            f"first at row {k[0] + 3} (1-based, header = row 1; t = {float(t[k[0] + 1])!r} s after "
+            f"{float(t[k[0]])!r} s)"
         )
     return t, T, g, keep
 

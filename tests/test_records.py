@@ -54,7 +54,7 @@ def test_nan_rows_reported_and_dropped(tmp_path):
     rows[6][3] = ""
     rows[15][1] = "inf"
     p = _write(tmp_path / "r.csv", HDR, rows)
-    with pytest.raises(ValueError, match=r"3 row\(s\) with NaN/inf values at data rows 5–6, 15"):
+    with pytest.raises(ValueError, match=r"3 row\(s\) with NaN/inf values at rows 7–8, 17 \(1-based, header = row 1\)"):
         read_record_csv(p)
     with pytest.warns(RecordWarning, match="3 row"):
         r = read_record_csv(p, drop_nonfinite=True)
