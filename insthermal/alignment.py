@@ -99,7 +99,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
                          "at least 10 are needed")
     dth = record.dtheta[:n]
     if thermal_bias is not None:
-        dth = dth - np.asarray(thermal_bias, dtype=float)[:n] * record._intervals()[:n, None]
+        dth = dth - np.asarray(thermal_bias, dtype=float)[:n] * record.intervals()[:n, None]
     span = float(t[n - 1] - record.t0_s)
     w = dth.sum(axis=0) / span
     f = record.dv[:n].sum(axis=0) / span

@@ -18,6 +18,7 @@ sample by the velocity (lever in time, not in space).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -423,6 +424,13 @@ def _event_epochs(a, t_s, t0, dt, name):
     return ends
 
 
+def _epoch_means(rows, counts):
+    """Means of consecutive runs of rows: ``rows`` (R, d) split into epochs of ``counts`` (E,) rows → (E, d)."""
+    idx = np.repeat(np.arange(counts.size), counts)
+    return np.column_stack([np.bincount(idx, weights=rows[:, i], minlength=counts.size) for i in
+                            range(rows.shape[1])]) / counts[:, None]
+
+
 def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post):
     """Rauch–Tung–Striebel pass over a closed-loop error-state filter's stored epochs.
 
@@ -517,9 +525,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     accel_T = None
     if kr_g is not None:
         # d²T/dt² from the smoothed rate, smoothed again over the same window (it is a second derivative)
-        from insthermal.records import temperature_rate as _rate
-
-        accel_T = _rate(t_s, rate)
+        accel_T = temperature_rate(t_s, rate)
     if model is not None:
         info["thermal_model"] = {"inputs": getattr(model, "inputs", "temperature")}
 
@@ -544,7 +550,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     for kind, (a, e) in ev.items():
         ok = np.flatnonzero(e >= 1)
         ep = np.searchsorted(ends, e[ok])
-        served[kind] = (a, ok, ep, int(e.size - ok.size))
+        served[kind] = (a, ok, ep)
 
     # ---- initial state
     if cfg.init_llh is not None:
@@ -564,8 +570,6 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         # started from the first velocity fix: the filter's initial velocity σ is at least that fix's
         a = ev["velocity"][0]
         v0 = a.v_n[0].copy()
-        import dataclasses
-
         ekf_cfg = dataclasses.replace(ekf_cfg, vel_sigma_mps=max(ekf_cfg.vel_sigma_mps, float(a.sigma_mps[0].max())))
     if cfg.init_rpy is not None:
         rpy0 = np.asarray(cfg.init_rpy, dtype=float)
@@ -606,10 +610,10 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     logs = {k: {"inn": np.full((a.t_s.size, 3), np.nan), "nis": np.full(a.t_s.size, np.nan),
                 "skipped": np.zeros(a.t_s.size, dtype=bool), "epoch": np.full(a.t_s.size, -1),
                 "dof": np.full(a.t_s.size, 3)}
-            for k, (a, _, _, _) in served.items()}
+            for k, (a, _, _) in served.items()}
     # per epoch, the measurement index of each kind (-1: none)
     at_epoch = {}
-    for kind, (a, ok, ep, _) in served.items():
+    for kind, (a, ok, ep) in served.items():
         idx = np.full(K, -1)
         idx[ep] = ok  # several measurements of one kind at one epoch: the last one is used
         at_epoch[kind] = idx
@@ -627,7 +631,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     Ssub = int(cfg.covariance_substeps)
     sums = np.zeros((Ssub, 12))
     out1 = np.empty((1, 10))
-    intervals = record._intervals()
+    intervals = record.intervals()
     uniform = bool(np.all(intervals == dt))
     n_extrap = 0
     block = max(int(cfg.block_s / dt), m)
@@ -662,10 +666,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 _mechanize_kernel(s, dth[full * m:], dvb[full * m:], dt, hold, r1 - r0 - full * m, outb[full:], sums1)
             post[e0:e1] = outb
             if f_rows is not None:
-                cnt = ends[e0:e1] - starts[e0:e1]
-                idx = np.repeat(np.arange(ne), cnt)
-                for i in range(3):
-                    f_mean[e0:e1, i] = np.bincount(idx, weights=f_rows[:, i], minlength=ne) / cnt
+                f_mean[e0:e1] = _epoch_means(f_rows, ends[e0:e1] - starts[e0:e1])
             b_est[e0:e1] = f_mean[e0:e1]
             e0 = e1
             continue
@@ -679,12 +680,11 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             fk = f_rows[j0:j1].mean(axis=0) if f_rows is not None else np.zeros(3)
             f_mean[k] = fk
             b_est[k] = fk + ekf.gyro_bias_
+            sums[:] = 0.0
             if Ssub == 1 or cnt < Ssub:
-                sums[:] = 0.0
                 _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums[0])
                 S_used, sub = 1, cnt
             else:
-                sums[:] = 0.0
                 sub = cnt // Ssub
                 for i in range(Ssub):
                     a_, b_ = i * sub, (i + 1) * sub if i < Ssub - 1 else cnt
@@ -779,7 +779,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         warnings.warn(f"{name}: {n_extrap} of {n} IMU samples outside the thermal model's calibrated range",
                       ExtrapolationWarning, stacklevel=2)
     updates = {}
-    for kind, (a, _, _, _) in served.items():
+    for kind, (a, _, _) in served.items():
         lg = logs[kind]
         used = lg["epoch"] >= 0
         updates[kind] = UpdateLog(kind, a.t_s[used], lg["epoch"][used], lg["inn"][used], lg["nis"][used],
@@ -792,11 +792,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     if cfg.smooth and use_filter:
         T_ep = rate_ep = None
         if record.temp_c is not None:
-            cnt = ends - starts
-            idx = np.repeat(np.arange(K), cnt)
-            T_ep = np.bincount(idx, weights=record.temp_c, minlength=K) / cnt
             r_full = temperature_rate(t_s, record.temp_c) if rate is None else rate
-            rate_ep = np.bincount(idx, weights=r_full, minlength=K) / cnt
+            T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ends - starts).T
         bs, Ps = rts_smooth(st_Phi, st_Pp, st_Pu, st_x, st_B)
         object.__setattr__(sol, "smoothed", {"gyro_bias": f_mean + bs, "sigma": np.sqrt(np.diagonal(Ps, axis1=1,
                                                                                                    axis2=2)),

@@ -633,19 +633,18 @@ class NavRecord:
     @property
     def omega_ib_b(self):
         """Mean body rate over each sample interval, (N, 3) rad/s."""
-        return self.dtheta / self._intervals()[:, None]
+        return self.dtheta / self.intervals()[:, None]
 
     @property
     def f_ib_b(self):
         """Mean specific force over each sample interval, (N, 3) m/s²."""
-        return self.dv / self._intervals()[:, None]
+        return self.dv / self.intervals()[:, None]
 
-    def _intervals(self):
-        d = np.empty(self.t_s.size)
-        d[0] = self.dt
-        d[1:] = np.diff(self.t_s)
-        d[np.abs(d - self.dt) <= 1e-6 * self.dt] = self.dt
-        return d
+    def intervals(self):
+        """The interval each row integrates over, (N,) s (:func:`insthermal.strapdown.sample_intervals`)."""
+        from insthermal.strapdown import sample_intervals
+
+        return sample_intervals(self.t_s, self.dt)
 
     @classmethod
     def from_rates(cls, t_s, omega_ib_b, f_ib_b, temp_c=None, name="record", dt=None):

@@ -31,7 +31,8 @@ from insthermal.earth import earth_terms as _earth_terms
 from insthermal.earth import gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
 
-__all__ = ["NavState", "mechanize", "MechanizationResult", "STATE_SIZE", "rates_to_increments", "nominal_interval"]
+__all__ = ["NavState", "mechanize", "MechanizationResult", "STATE_SIZE", "rates_to_increments", "nominal_interval",
+           "sample_intervals"]
 
 STATE_SIZE = 16
 
@@ -383,10 +384,19 @@ def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None):
     f = np.asarray(f_ib_b, dtype=float)
     if w.shape != (t.size, 3) or f.shape != (t.size, 3):
         raise ValueError(f"`omega_ib_b` and `f_ib_b` must have shape ({t.size}, 3), got {w.shape} and {f.shape}")
-    dt = nominal_interval(t) if dt is None else float(dt)
+    d = sample_intervals(t, nominal_interval(t) if dt is None else float(dt))
+    return w * d[:, None], f * d[:, None]
+
+
+def sample_intervals(t_s, dt):
+    """The interval each sample integrates over, s, shape (N,): t_k − t_{k−1}, the first one nominal.
+
+    Time stamps printed with finite digits jitter at rounding level: there the nominal ``dt`` is used, so that
+    a uniform record gives exactly ``dt`` everywhere.
+    """
+    t = np.asarray(t_s, dtype=float)
     d = np.empty(t.size)
     d[0] = dt
     d[1:] = np.diff(t)
-    # time stamps printed with finite digits jitter at rounding level: use the nominal interval there
     d[np.abs(d - dt) <= 1e-6 * dt] = dt
-    return w * d[:, None], f * d[:, None]
+    return d

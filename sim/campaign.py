@@ -8,6 +8,7 @@ identical numbers for the same seeds.
 from __future__ import annotations
 
 import csv
+import math
 import multiprocessing
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from insthermal.units import DPH_TO_RPS
+from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim.scenario import ScenarioResult, parse_scenario, run_scenario
 
 __all__ = ["run_one", "run_campaign", "aggregate", "write_outputs", "write_campaign"]
@@ -191,7 +192,8 @@ def write_records(res: ScenarioResult, outdir):
     navigate`` line that reproduces each variant.
     """
     from insthermal.records import write_columns_csv, write_record_csv
-    from insthermal.units import DPH_TO_RPS as K
+
+    K = DPH_TO_RPS
 
     r = res.records
     d = Path(outdir) / "records"
@@ -257,8 +259,6 @@ def write_records(res: ScenarioResult, outdir):
 
 def _ekf_flags(sol):
     """The filter tuning of a solution as navigate flags (edge units)."""
-    from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
-
     c = sol.info["ekf_config"]
     r = lambda x: repr(float(x))
     return [f"--gyro-arw {c.gyro_arw / ARW_DPSH_TO_RPSS!r}", f"--accel-vrw {c.accel_vrw / VRW_MPSSH_TO_MPSS!r}",
@@ -271,10 +271,6 @@ def _ekf_flags(sol):
 
 def _nav_flags(sol, c):
     """The covering-noise options of a solution's NavConfig as navigate flags (edge units)."""
-    import math
-
-    from insthermal.units import DPH_TO_RPS, UG_TO_MPS2
-
     n = sol.info["nav_config"]
     out = []
     if c.accel_bias_rw is not None:
