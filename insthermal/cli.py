@@ -174,7 +174,13 @@ def build_parser():
     nv.add_argument("--accel-vrw", type=float, default=2.5e-5, help="filter: accelerometer VRW, m/s/√h")
     nv.add_argument("--gyro-bias-sigma", type=float, default=0.01,
                     help="filter: σ of the residual gyro bias, deg/h (Gauss–Markov)")
-    nv.add_argument("--gyro-bias-tau-s", type=float, default=3600.0, help="filter: its correlation time, s")
+    nv.add_argument("--gyro-bias-tau-s", type=float, default=3600.0,
+                    help="filter: its correlation time, s ('inf': a random constant)")
+    nv.add_argument("--gyro-bias-instability", type=float, default=None, metavar="DPH",
+                    help="filter: gyro bias instability, deg/h: a fast Gauss–Markov part kept out of the bias "
+                         "state and bounded by attitude noise 2σ²τ (use with --gyro-bias-tau-s inf)")
+    nv.add_argument("--gyro-bias-instability-tau-s", type=float, default=300.0,
+                    help="filter: its correlation time, s")
     nv.add_argument("--accel-bias-sigma", type=float, default=25.0, help="filter: accelerometer bias σ, µg")
     nv.add_argument("--init-tilt-sigma", type=float, default=None,
                     help="filter: initial roll/pitch σ, deg (default: from the alignment, or 0.005)")

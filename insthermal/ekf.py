@@ -72,6 +72,16 @@ class EKFConfig:
     accel_bias_rw : array_like (3,), optional
         Random-walk PSD of the accelerometer bias, m²/s⁵ (default: a token 0.1 % of σ per hour).
         Use it to cover bias instability (2σ²/τ) and thermal drift (:func:`accel_process_noise`).
+    gyro_bias_instability : array_like (3,), optional
+        1σ of a fast Gauss–Markov part of the gyro bias that is *not* a state (rad/s; a datasheet's
+        bias instability), with correlation time ``gyro_bias_instability_tau_s``. Its integral is an
+        attitude random walk: var ∫₀ᵗ b = 2σ²τ[t − τ(1 − e^(−t/τ))] ≤ 2σ²τ·t for every t, so an attitude
+        PSD of 2σ²τ bounds it, and the bias states carry the slow part alone (a random constant
+        then stays one: the heading of a static unit cannot walk away on a Gauss–Markov state that
+        forgets its turn-on bias). The reported bias covariance adds σ² (the error of the
+        instantaneous bias): :attr:`ResidualBiasEKF.bias_instability_var`.
+    gyro_bias_instability_tau_s : array_like (3,)
+        Its correlation time, s.
     """
 
     gyro_arw: float = 5.8e-7
@@ -86,6 +96,8 @@ class EKFConfig:
     scale_factor_states: bool = False
     gyro_sf_sigma: float = 1e-3
     accel_bias_rw: tuple | None = None
+    gyro_bias_instability: tuple | None = None
+    gyro_bias_instability_tau_s: tuple = (300.0, 300.0, 300.0)
 
     def __post_init__(self):
         for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps", "gyro_sf_sigma"):
@@ -96,7 +108,12 @@ class EKFConfig:
             v = np.asarray(getattr(self, k), dtype=float)
             if v.shape != (3,) or np.any(~(v > 0)):
                 raise ValueError(f"`{k}` must be 3 positive numbers, got {getattr(self, k)!r}")
-        for k in ("gyro_bias_rw",) + (("accel_bias_rw",) if self.accel_bias_rw is not None else ()):
+        tau_bi = np.asarray(self.gyro_bias_instability_tau_s, dtype=float)
+        if tau_bi.shape != (3,) or np.any(~(tau_bi > 0)) or not np.all(np.isfinite(tau_bi)):
+            raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 positive finite numbers, got "
+                             f"{self.gyro_bias_instability_tau_s!r}")
+        for k in ("gyro_bias_rw",) + (("accel_bias_rw",) if self.accel_bias_rw is not None else ()) + (
+                ("gyro_bias_instability",) if self.gyro_bias_instability is not None else ()):
             rw = np.asarray(getattr(self, k), dtype=float)
             if rw.shape != (3,) or np.any(rw < 0) or not np.all(np.isfinite(rw)):
                 raise ValueError(f"`{k}` must be 3 non-negative numbers, got {getattr(self, k)!r}")
@@ -244,6 +261,9 @@ class ResidualBiasEKF:
     gyro_sf_ : ndarray, shape (3,)
         Accumulated gyro scale-factor estimate (zeros without those states).
     P : ndarray, shape (n, n)
+    bias_instability_var : ndarray, shape (3,)
+        Variance of the bias part that is not a state (the square of ``gyro_bias_instability``), rad²/s²;
+        zeros without.
     n_skipped : int
         Measurements skipped because they were NaN.
     """
@@ -278,7 +298,14 @@ class ResidualBiasEKF:
         # accelerometer bias: a random walk; by default a token one (0.1 % of σ an hour)
         qa = (np.full(3, (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0)
               if c.accel_bias_rw is None else np.asarray(c.accel_bias_rw, dtype=float))
-        self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, c.gyro_arw**2), qb,
+        # the fast instability as attitude noise (isotropic: the largest axis, since ψ lives in n)
+        self.bias_instability_var = np.zeros(3)
+        q_att = c.gyro_arw**2
+        if c.gyro_bias_instability is not None:
+            s_bi = np.asarray(c.gyro_bias_instability, dtype=float)
+            self.bias_instability_var = s_bi**2
+            q_att += float(np.max(2 * s_bi**2 * np.asarray(c.gyro_bias_instability_tau_s, dtype=float)))
+        self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, q_att), qb,
                                    qa, np.full(3 if c.scale_factor_states else 0,
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0)])
 

@@ -45,9 +45,16 @@ def _positive(v, flag):
 def _ekf_config(a, alignment_sigmas=None):
     from insthermal.ekf import EKFConfig
 
-    for flag in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "gyro_bias_tau_s", "accel_bias_sigma", "init_pos_sigma",
-                 "init_vel_sigma", "accel_bias_tau_s"):
+    for flag in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "accel_bias_sigma", "init_pos_sigma",
+                 "init_vel_sigma", "accel_bias_tau_s", "gyro_bias_instability_tau_s"):
         _positive(getattr(a, flag), "--" + flag.replace("_", "-"))
+    if not a.gyro_bias_tau_s > 0:  # inf is allowed: a random constant
+        raise ValueError(f"--gyro-bias-tau-s must be a positive number or inf, got {a.gyro_bias_tau_s!r}")
+    bi = {}
+    if a.gyro_bias_instability is not None:
+        bi = {"gyro_bias_instability": (_positive(a.gyro_bias_instability, "--gyro-bias-instability")
+                                        * DPH_TO_RPS,) * 3,
+              "gyro_bias_instability_tau_s": (a.gyro_bias_instability_tau_s,) * 3}
     tilt = a.init_tilt_sigma
     head = a.init_heading_sigma
     if alignment_sigmas is not None:
@@ -55,7 +62,7 @@ def _ekf_config(a, alignment_sigmas=None):
         head = alignment_sigmas[1] if head is None else head
     tilt = 0.005 if tilt is None else _positive(tilt, "--init-tilt-sigma")
     head = 0.05 if head is None else _positive(head, "--init-heading-sigma")
-    return EKFConfig(gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
+    return EKFConfig(**bi, gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
                      gyro_bias_sigma=(a.gyro_bias_sigma * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(a.gyro_bias_tau_s,) * 3,
                      accel_bias_sigma=(a.accel_bias_sigma * UG_TO_MPS2,) * 3, pos_sigma_m=a.init_pos_sigma,
                      vel_sigma_mps=a.init_vel_sigma, att_sigma_rad=(tilt * DEG, tilt * DEG, head * DEG),

@@ -770,7 +770,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             P = ekf.P
             sig[k] = np.sqrt(np.diag(P))
             P_att[k] = P[6:9, 6:9]
-            P_bg[k] = P[9:12, 9:12]
+            P_bg[k] = P[9:12, 9:12] + np.diag(ekf.bias_instability_var)
             a_est[k] = ekf.accel_bias_
             sf_est[k] = ekf.gyro_sf_
         e0 = e1
@@ -784,6 +784,9 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         used = lg["epoch"] >= 0
         updates[kind] = UpdateLog(kind, a.t_s[used], lg["epoch"][used], lg["inn"][used], lg["nis"][used],
                                   lg["skipped"][used], int((~used).sum()), lg["dof"][used])
+    if ekf is not None:
+        # the instantaneous bias: the states' part and the instability that is not a state
+        sig[:, 9:12] = np.sqrt(sig[:, 9:12] ** 2 + ekf.bias_instability_var)
     q = post[:, 6:10]
     sol = NavSolution(t_s=t_s[ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(), q_nb=q.copy(),
                       gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,
@@ -795,6 +798,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             r_full = temperature_rate(t_s, record.temp_c) if rate is None else rate
             T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ends - starts).T
         bs, Ps = rts_smooth(st_Phi, st_Pp, st_Pu, st_x, st_B)
+        Ps[:, 9:12, 9:12] += np.diag(ekf.bias_instability_var)
         object.__setattr__(sol, "smoothed", {"gyro_bias": f_mean + bs, "sigma": np.sqrt(np.diagonal(Ps, axis1=1,
                                                                                                    axis2=2)),
                                              "P_gyro_bias": Ps[:, 9:12, 9:12].copy(), "temp_c": T_ep,

@@ -266,7 +266,10 @@ def _ekf_flags(sol):
             f"--accel-bias-sigma {c.accel_bias_sigma[0] / UG_TO_MPS2!r}",
             f"--init-tilt-sigma {r(np.degrees(c.att_sigma_rad[0]))}",
             f"--init-heading-sigma {r(np.degrees(c.att_sigma_rad[2]))}",
-            f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"] + _nav_flags(sol, c)
+            f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"] + (
+        [f"--gyro-bias-instability {c.gyro_bias_instability[0] / DPH_TO_RPS!r}",
+         f"--gyro-bias-instability-tau-s {float(c.gyro_bias_instability_tau_s[0])!r}"]
+        if c.gyro_bias_instability is not None else []) + _nav_flags(sol, c)
 
 
 def _nav_flags(sol, c):

@@ -176,7 +176,7 @@ SCHEMA = {
                      "method": (str, False, "uniform", lambda v: v in ("uniform", "ols")),
                      "centers": (int, False, 4, _pos), "affine": (bool, False, False, None),
                      "rho": (_NUM, False, 0.01, lambda v: 0 < v < 1)},
-    "ekf": {"residual_sigma_dph": (_NUM, False, None, _pos), "bias_tau_s": (_NUM, False, 1800.0, _pos),
+    "ekf": {"residual_sigma_dph": (_NUM, False, None, _pos), "bias_tau_s": (_NUM, False, None, _pos),
             "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg),
             # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
             "initial_heading_sigma_deg": (_NUM, False, 0.05, _pos),
@@ -184,6 +184,8 @@ SCHEMA = {
             "scale_factor_states": (bool, False, False, None)},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
+# keys where +inf means something (a random constant)
+_MAY_BE_INF = {("ekf", "bias_tau_s")}
 # what a check accepts, said in its error message
 _ALLOWED = {
     ("run", "duration_s"): "a positive number of seconds", ("run", "imu_rate_hz"): "0 < rate ≤ 10000 Hz",
@@ -195,6 +197,7 @@ _ALLOWED = {
     ("thermal", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES), ("thermal", "ambient_c"): "−60…90 °C",
     ("calibration", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES),
     ("calibration", "ambient_c"): "−60…90 °C", ("calibration", "reference"): "'earth-rate' or 'mean'",
+    ("ekf", "bias_tau_s"): "a positive number of seconds, or inf",
     ("aiding", "kind"): "'none', 'zupt', 'position' or 'gnss'", ("aiding", "vertical"): "'free' or 'hold'",
     ("compensation", "variants"): "distinct names from " + ", ".join(repr(v) for v in VARIANTS),
     ("compensation", "method"): "'uniform' or 'ols'", ("compensation", "rho"): "0 < rho < 1",
@@ -275,7 +278,7 @@ def parse_scenario(d, name="scenario"):
             ok = isinstance(v, typ) and not (typ is not bool and isinstance(v, bool))
             if not ok:
                 raise ScenarioError(f"{name}: {sec}.{k} must be {_type_name(typ)}, got {v!r}")
-            if isinstance(v, float) and not math.isfinite(v):
+            if isinstance(v, float) and not math.isfinite(v) and not ((sec, k) in _MAY_BE_INF and v == math.inf):
                 raise ScenarioError(f"{name}: {sec}.{k} must be finite, got {v!r}")
             if check is not None and not check(v):
                 allowed = _ALLOWED.get((sec, k))
@@ -471,14 +474,28 @@ def _ekf_config(scn, spec, residual):
     added = np.abs(np.asarray(imu["gyro_bias_dph"])).max()
     turn_on = spec.gyro_turn_on_dph if noise else 0.0
     bi = spec.gyro_bi_dph if noise else 0.0
-    if residual:
-        sig = e["residual_sigma_dph"] or math.hypot(0.05 * thermal_span, turn_on, bi, 0.1 * added, 1e-4)
-    else:
-        sig = math.hypot(thermal_span, turn_on, bi, added, 1e-4)
+    # what the residual state must hold: a constant part (a model fitted on one calibration run carries that
+    # run's turn-on bias in its level, so another run starts off by the difference of two turn-on draws,
+    # √2·σ_turn-on) and a slow thermal part (the model's misfit, ~5 % of a warm-up's k1·15 °C)
+    const = math.hypot(math.sqrt(2) * turn_on if residual else turn_on, 0.1 * added if residual else added)
+    slow = 0.05 * thermal_span if residual else thermal_span
+    tau = e["bias_tau_s"]
+    if tau is None:
+        # Where the constant dominates, the state is a random constant (with the temperature-driven walk of
+        # variant_config) and the fast instability is attitude noise (EKFConfig.gyro_bias_instability): a
+        # Gauss–Markov state forgets the constant, and a static tactical unit's heading walked past its σ
+        # (RMS(e/σ) 1.7–2.0 over a chamber cycle). Where the slow misfit dominates (navigation grade), a
+        # Gauss–Markov state of 30 min follows it (chamber yaw 9′ against 16′ as a random constant).
+        tau = math.inf if const >= slow else 1800.0
+    split = math.isinf(tau)
+    sig = e["residual_sigma_dph"] or math.hypot(slow, const, 0.0 if split else bi, 1e-4)
+    bi_cfg = (dict(gyro_bias_instability=(bi * DPH_TO_RPS,) * 3, gyro_bias_instability_tau_s=(spec.gyro_bi_tau_s,) * 3)
+              if split and noise else {})
     return EKFConfig(
+        **bi_cfg,
         gyro_arw=max(spec.gyro_arw_dpsh * ARW_DPSH_TO_RPSS, 1e-9) if noise else 1e-9,
         accel_vrw=max(spec.accel_vrw_mpsph * VRW_MPSSH_TO_MPSS, 1e-7) if noise else 1e-7,
-        gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(e["bias_tau_s"],) * 3,
+        gyro_bias_sigma=(sig * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(tau,) * 3,
         accel_bias_sigma=(max(math.hypot(spec.accel_turn_on_ug if noise else 0.0,
                                          np.abs(np.asarray(imu["accel_bias_ug"])).max()), 1.0) * UG_TO_MPS2,) * 3,
         # accelerometer bias instability as a random walk of the same short-term spread, 2σ²/τ
@@ -554,7 +571,7 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     extra_q = None
     if use_ekf and model is not None and scn["ekf"]["rate_sigma_dph_per_cpm"] > 0:
         k = scn["ekf"]["rate_sigma_dph_per_cpm"] * DPH_TO_RPS * 60.0
-        tau = scn["ekf"]["bias_tau_s"]
+        tau = min(scn["ekf"]["bias_tau_s"] or 1800.0, 1800.0)
         edge = 3 * cfg.gyro_bias_sigma[0]
 
         def extra_q(t, rate, ex, k=k, tau=tau, edge=edge):

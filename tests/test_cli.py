@@ -166,3 +166,23 @@ def test_zero_model_round_trip_and_missing_gyro_rows(csvs, tmp_path, capsys):
         for i in (2, 3, 4):
             if ra[i]:
                 assert float(rb[i]) == float(ra[i])
+
+
+def test_navigate_filter_flags_for_a_random_constant_bias_with_its_instability_as_attitude_noise():
+    """--gyro-bias-tau-s inf and --gyro-bias-instability reach the filter in SI; NaN and 0 are refused by name."""
+    import math
+
+    from insthermal.cli import build_parser
+    from insthermal.navcli import _ekf_config
+
+    p = build_parser()
+    a = p.parse_args(["navigate", "imu.csv", "--gyro-bias-tau-s", "inf", "--gyro-bias-instability", "0.5",
+                      "--gyro-bias-instability-tau-s", "300", "-o", "out"])
+    c = _ekf_config(a)
+    assert math.isinf(c.gyro_bias_tau_s[0])
+    assert c.gyro_bias_instability[2] == pytest.approx(0.5 * DPH_TO_RPS) and c.gyro_bias_instability_tau_s[0] == 300
+    for flag, bad in (("--gyro-bias-tau-s", "nan"), ("--gyro-bias-instability", "0"),
+                      ("--gyro-bias-instability-tau-s", "inf")):
+        args = ["navigate", "imu.csv", "--gyro-bias-instability", "0.5", flag, bad, "-o", "out"]
+        with pytest.raises(ValueError, match=flag):
+            _ekf_config(p.parse_args(args))

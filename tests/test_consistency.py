@@ -73,6 +73,23 @@ def test_static_zupt_at_the_imu_rate_is_consistent():
     assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
 
 
+def test_tactical_chamber_cycle_with_zupt_is_consistent():
+    """A tactical-grade unit (1 °/h turn-on, 0.5 °/h instability, 500 ppm) through 2 h of the chamber cycle
+    (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle.
+
+    The heading is observed only by gyrocompassing over hours, so the bias state is a random constant with the
+    temperature-driven walk and the instability is attitude noise (``bias_tau_s = inf`` in the scenario): with
+    a Gauss–Markov state the heading reached RMS(e/σ) ≈ 2 and ANEES under its upper band on half the epochs.
+    """
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0,
+                                                   over=("imu.grade=tactical",))
+    ok = np.isfinite(anis)
+    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
+    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
+    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+
+
 def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     """rbf+ekf against ekf, rbf and none with GNSS position + velocity (the shipped scenario at 20 Hz IMU).
 

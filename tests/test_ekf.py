@@ -237,3 +237,38 @@ def test_monte_carlo_consistency_manoeuvre_with_position_fixes():
     lo3, hi3 = chi2.ppf([0.025, 0.975], 3 * n_runs) / n_runs
     assert lo < anees.mean() < hi and np.mean((anees > lo) & (anees < hi)) > 0.9
     assert lo3 < anis.mean() < hi3 and np.mean((anis > lo3) & (anis < hi3)) > 0.9
+
+
+def test_bias_instability_outside_the_state_is_the_attitude_walk_that_bounds_its_integral():
+    """EKFConfig.gyro_bias_instability: the attitude PSD grows by 2σ²τ, which bounds the variance of the
+    integral of a Gauss–Markov bias, 2σ²τ[t − τ(1 − e^(−t/τ))], at every t (checked against 4000 sampled
+    paths); the bias states are untouched and the reported instability variance is σ²."""
+    s_bi, tau = 0.5 * DPH_TO_RPS, 300.0
+    base = dict(gyro_arw=1e-7, gyro_bias_tau_s=(np.inf,) * 3, gyro_bias_rw=(0.0,) * 3)
+    plain = ResidualBiasEKF(EKFConfig(**base))
+    split = ResidualBiasEKF(EKFConfig(**base, gyro_bias_instability=(s_bi, 0.5 * s_bi, s_bi),
+                                      gyro_bias_instability_tau_s=(tau,) * 3))
+    C, f = np.eye(3), np.array([0.0, 0.0, -9.8])
+    for _ in range(30):  # 30 s: the Schuler and earth-rate couplings are negligible
+        for k in (plain, split):
+            k.propagate(1.0, C, f, 0.7, 0.0, np.zeros(3))
+    added = np.diag(split.P - plain.P)
+    # the largest axis, isotropic; the earth-rate coupling of the level axes moves it by 5e-4 over 30 s
+    assert added[6:9] == pytest.approx(2 * s_bi**2 * tau * 30.0, rel=1e-3)
+    assert np.allclose(added[9:12], 0.0, atol=1e-30)
+    assert split.bias_instability_var == pytest.approx(np.array([1.0, 0.25, 1.0]) * s_bi**2)
+    # the bound, against sampled Gauss–Markov paths
+    rng = np.random.default_rng(3)
+    dt, n = 1.0, 3600
+    a = np.exp(-dt / tau)
+    b = s_bi * rng.standard_normal(4000)
+    integral = np.zeros(4000)
+    var_path = []
+    for _ in range(n):
+        integral += b * dt
+        var_path.append(integral.var())
+        b = a * b + s_bi * np.sqrt(1 - a * a) * rng.standard_normal(4000)
+    t = dt * np.arange(1, n + 1)
+    closed = 2 * s_bi**2 * tau * (t - tau * (1 - np.exp(-t / tau)))
+    assert np.all(np.array(var_path) < 1.15 * 2 * s_bi**2 * tau * t)
+    assert np.array(var_path)[-1] == pytest.approx(closed[-1], rel=0.1)
