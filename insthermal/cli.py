@@ -192,6 +192,9 @@ def build_parser():
     nv.add_argument("--gyro-temp-coeff", default=None, metavar="K[,K,K]",
                     help="filter: gyro bias temperature coefficient the filter must track, deg/h/°C (with a "
                          "model: what the model leaves); needs temperature_c")
+    nv.add_argument("--gyro-temp-coeff-extrapolated", default=None, metavar="K[,K,K]",
+                    help="filter: the same where the model extrapolates (outside its calibrated range a clamped "
+                         "model leaves the whole slope), deg/h/°C; default --gyro-temp-coeff")
     nv.add_argument("--accel-temp-coeff", default=None, metavar="K[,K,K]",
                     help="filter: accelerometer bias temperature coefficient, µg/°C; needs temperature_c")
     nv.add_argument("--gyro-rate-coeff", default=None, metavar="K[,K,K]",
@@ -545,7 +548,8 @@ def _cmd_demo(a):
     return _simulate(scn, a)
 
 
-_TRIPLES = ("--init-llh", "--init-rpy", "--init-vel", "--gyro-temp-coeff", "--accel-temp-coeff", "--gyro-rate-coeff")
+_TRIPLES = ("--init-llh", "--init-rpy", "--init-vel", "--gyro-temp-coeff", "--gyro-temp-coeff-extrapolated",
+            "--accel-temp-coeff", "--gyro-rate-coeff")
 
 
 def _join_negative_values(argv):

@@ -166,11 +166,14 @@ def cmd_navigate(a):
                     align_s=_positive(a.align_s, "--align-s"), vertical=a.vertical,
                     output_interval_s=a.output_interval_s,
                     gyro_bias_temp_coeff=_coeffs(a.gyro_temp_coeff, "--gyro-temp-coeff", DPH_TO_RPS),
+                    gyro_bias_temp_coeff_extrapolated=_coeffs(a.gyro_temp_coeff_extrapolated,
+                                                              "--gyro-temp-coeff-extrapolated", DPH_TO_RPS),
                     accel_bias_temp_coeff=_coeffs(a.accel_temp_coeff, "--accel-temp-coeff", UG_TO_MPS2),
                     gyro_bias_rate_coeff=_coeffs(a.gyro_rate_coeff, "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
                     temp_coeff_tau_s=_positive(a.temp_coeff_tau_s, "--temp-coeff-tau-s"),
                     gyro_sf_misalignment=None if sfm is None else sfm * 1e-6, smooth=bool(a.recalibrate))
-    if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.accel_temp_coeff, a.gyro_rate_coeff)):
+    if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.gyro_temp_coeff_extrapolated,
+                                                          a.accel_temp_coeff, a.gyro_rate_coeff)):
         raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "
                          "none")
     with warnings.catch_warnings(record=True) as caught:

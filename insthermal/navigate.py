@@ -95,6 +95,9 @@ class NavConfig:
         turn lasting τ.
     rotation_tau_s : float
         Duration of a typical turn or sweep, s.
+    gyro_bias_temp_coeff_extrapolated : tuple of 3, optional
+        The same where the thermal model extrapolates (outside its calibrated range it is blind: a clamped
+        model leaves the unit's whole thermal slope), rad/s/°C; default ``gyro_bias_temp_coeff``.
     smooth : bool
         Keep the filter's transitions and covariances and run a Rauch–Tung–Striebel pass backward over
         them: :attr:`NavSolution.smoothed` (bias estimates and σ using the whole run).
@@ -124,6 +127,7 @@ class NavConfig:
     rotation_tau_s: float = 10.0
     gyro_bias_rate_coeff: tuple | None = None
     smooth: bool = False
+    gyro_bias_temp_coeff_extrapolated: tuple | None = None
 
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
@@ -516,10 +520,15 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     tc_g = None if cfg.gyro_bias_temp_coeff is None else np.abs(np.asarray(cfg.gyro_bias_temp_coeff, dtype=float))
     tc_a = None if cfg.accel_bias_temp_coeff is None else np.abs(np.asarray(cfg.accel_bias_temp_coeff, dtype=float))
     kr_g = None if cfg.gyro_bias_rate_coeff is None else np.abs(np.asarray(cfg.gyro_bias_rate_coeff, dtype=float))
-    if (tc_g is not None or tc_a is not None or kr_g is not None) and record.temp_c is None:
+    tc_gx = (tc_g if cfg.gyro_bias_temp_coeff_extrapolated is None or model is None
+             else np.abs(np.asarray(cfg.gyro_bias_temp_coeff_extrapolated, dtype=float)))
+    if tc_gx is not None and tc_gx.shape != (3,):
+        raise ValueError(f"`gyro_bias_temp_coeff_extrapolated` must be 3 numbers, got "
+                         f"{cfg.gyro_bias_temp_coeff_extrapolated!r}")
+    if (tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None) and record.temp_c is None:
         raise ValueError(f"{name}: temperature coefficients of the biases need a temperature_c column")
     needs_rate = (model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
-                  or tc_g is not None or tc_a is not None or kr_g is not None)
+                  or tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
     accel_T = None
@@ -708,10 +717,11 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             if kr_g is not None:
                 eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * cfg.temp_coeff_tau_s
                 extra = eg if extra is None else extra + eg
-            if tc_g is not None or tc_a is not None:
+            if tc_g is not None or tc_gx is not None or tc_a is not None:
                 rr = abs(float(rate[starts[k]]))
-                if tc_g is not None:
-                    eg = (tc_g * rr) ** 2 * cfg.temp_coeff_tau_s
+                tk = tc_gx if f_rows is not None and fl[j0:j1].any() else tc_g
+                if tk is not None:
+                    eg = (tk * rr) ** 2 * cfg.temp_coeff_tau_s
                     extra = eg if extra is None else extra + eg
                 if tc_a is not None:
                     extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s

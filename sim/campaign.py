@@ -281,6 +281,7 @@ def _nav_flags(sol, c):
         out += [f"--accel-bias-instability {math.sqrt(c.accel_bias_rw[0] * 600.0 / 2) / UG_TO_MPS2!r}",
                 "--accel-bias-tau-s 600.0"]
     for flag, v, k in (("--gyro-temp-coeff", n.gyro_bias_temp_coeff, DPH_TO_RPS),
+                       ("--gyro-temp-coeff-extrapolated", n.gyro_bias_temp_coeff_extrapolated, DPH_TO_RPS),
                        ("--accel-temp-coeff", n.accel_bias_temp_coeff, UG_TO_MPS2),
                        ("--gyro-rate-coeff", n.gyro_bias_rate_coeff, DPH_TO_RPS * 60.0)):
         if v is not None:

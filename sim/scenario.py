@@ -582,6 +582,8 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     # and the gyro's: the whole thermal slope for 'ekf', what the RBF leaves (10 %) for 'rbf+ekf'
     k1 = np.abs(np.asarray(spec.gyro_k1_dph_per_c)) + 2 * 40.0 * np.abs(np.asarray(spec.gyro_k2_dph_per_c2))
     tc_g = tuple((residual_fraction if model is not None else 1.0) * k1 * DPH_TO_RPS) if imu_s["thermal"] else None
+    # outside the model's calibrated range (clamped) the residual moves with the whole slope
+    tc_gx = tuple(k1 * DPH_TO_RPS) if imu_s["thermal"] and model is not None else None
     # unmodelled scale factor + misalignment, from the datasheet (the states are optional)
     sfm = (spec.gyro_misalign_urad * 1e-6 + spec.gyro_sf_ppm * 1e-6) * math.sqrt(2) if imu_s["noise"] else None
     if use_ekf and scn["ekf"]["scale_factor_states"]:
@@ -593,7 +595,8 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     tau_T = ((th["high_c"] - th["low_c"]) / th["ramp_cpm"] * 60.0 if th["profile"] == "chamber" else 1200.0)
     return NavConfig(**({"ekf": cfg} if cfg is not None else {}), vertical=aid["vertical"] if use_ekf else "hold",
                      gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a,
-                     gyro_bias_temp_coeff=tc_g, gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
+                     gyro_bias_temp_coeff=tc_g, gyro_bias_temp_coeff_extrapolated=tc_gx,
+                     gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
                      temp_coeff_tau_s=max(600.0, tau_T), **init, **extra)
 
 

@@ -33,9 +33,12 @@ def land():
 def test_one_field_run_lifts_the_drift_reduction(land):
     s = land.summary()["rbf"]
     red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
-    # x and y: at least 2× the bench model's reduction on the test run; z is never worse (the run barely
-    # learns it: its σ stays near the filter's prior, and its estimate carries a temperature-correlated error)
-    assert np.all(red[:2] >= 2 * bench[:2]), (red, bench)
+    # x and y: at least 2× the bench model's reduction on the test run and 10× against none (the filter is told
+    # that outside the bench model's calibrated range, 20–34.9 °C here, the residual moves with the whole
+    # slope); z is never worse: the turns observe the vertical bias only weakly, and beyond the range its
+    # smoothed estimate lags the truth by up to 0.16 °/h (2σ) at the hot end of the run, where the smoother
+    # has no future to use
+    assert np.all(red[:2] >= 2 * bench[:2]) and np.all(red[:2] >= 10.0), (red, bench)
     assert red[2] >= 0.95 * bench[2]
     prov = land.rbf["model"].report["recalibration"]
     assert len(prov["field_runs"]) == 1 and {"x", "y"} <= set(prov["field_runs"][0]["axes_updated"])
@@ -140,3 +143,26 @@ def test_cli_navigate_recalibrate(tmp_path):
     r = subprocess.run(exe + ["navigate", "imu.csv", "--position", "position.csv", "--recalibrate", "f2.json",
                               "-o", "x"], cwd=rec, capture_output=True, text=True)
     assert r.returncode == 2 and "needs the bench model" in r.stderr
+
+
+def test_outside_the_calibrated_range_the_filter_is_told_the_whole_slope():
+    """NavConfig.gyro_bias_temp_coeff_extrapolated: identical σ while the model is inside its range, a wider
+    bias σ from the first extrapolated epoch on (the clamped model leaves the unit's whole slope there)."""
+    import dataclasses
+
+    scn = _scn("static_warmup_zupt.toml", rate=10)
+    spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
+    models, _ = sc.calibrate(scn)
+    m = models["rbf"]
+    traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 5)
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init)
+    assert np.all(np.asarray(cfg.gyro_bias_temp_coeff_extrapolated) > 5 * np.asarray(cfg.gyro_bias_temp_coeff))
+    told = navigate(record, aids, m, cfg)
+    blind = navigate(record, aids, m, dataclasses.replace(cfg, gyro_bias_temp_coeff_extrapolated=None))
+    T = np.interp(told.t_s, record.t_s, record.temp_c)
+    out = T > float(m.x_hi_[0]) + 0.2
+    first = int(np.argmax(out))
+    assert out.any() and first > 100
+    inside = slice(0, max(first - 60, 1))
+    np.testing.assert_array_equal(told.sigma[inside, 9:12], blind.sigma[inside, 9:12])
+    assert np.all(told.sigma[out, 11] > blind.sigma[out, 11])
