@@ -118,3 +118,20 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     err = np.sqrt(np.mean((best.gyro_bias_est_dph - best.gyro_bias_true_dph)[late] ** 2, axis=0))
     assert np.all(err[:2] <= 5 * 0.005) and err[2] <= 10 * 0.005, err
 
+
+
+def test_land_vehicle_nhc_odometer_ranking_and_the_heading_it_cannot_see():
+    """NHC + odometer, no GNSS (the shipped scenario at 20 Hz IMU): rbf+ekf beats ekf and none on every axis
+    and rbf in roll and pitch; in yaw the constraints observe the heading only weakly — the filter's σ_yaw
+    stays near 3′, above the 0.67′ that free-inertial rbf drifts from an exactly right start, and the
+    filter's yaw error is inside that σ (no tuning can make it beat a perfect start)."""
+    res = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_nhc.toml").shortened(imu_rate_hz=20))
+    s = res.summary()
+    rms = {v: np.array([s[v]["attitude_error_deg"][a]["rms"] for a in ("roll", "pitch", "yaw")]) for v in s["variants"]}
+    assert np.all(rms["rbf+ekf"] < rms["ekf"]) and np.all(rms["rbf+ekf"] < rms["none"])
+    assert np.all(rms["rbf+ekf"][:2] < rms["rbf"][:2])
+    best = res.variants["rbf+ekf"]
+    late = best.t_s > 600.0
+    sig_yaw = np.degrees(best.solution.sigma_rpy())[late, 2].mean()
+    assert sig_yaw > 2 * rms["rbf"][2], (sig_yaw * 60, rms["rbf"][2] * 60)
+    assert rms["rbf+ekf"][2] < sig_yaw
