@@ -99,7 +99,7 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     """
     import math
 
-    from insthermal.units import UG_TO_MPS2
+    from insthermal.units import DPH_TO_RPS, UG_TO_MPS2
 
     res = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=20))
     s = res.summary()
@@ -113,10 +113,12 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     # the tilt σ sits at the accelerometer floor, and the error at its σ: no tuning can do better
     assert np.all(sig[:2] > 0.9 * math.degrees(b_over_g)), sig * 60
     assert np.all(rms["rbf+ekf"][:2] < 1.2 * sig[:2])
-    # bias error after the first 10 minutes: x, y within 5× the 0.005 °/h instability; z (the axis the
-    # turns rotate about, where the scale factor is not modelled) within 10×
+    # bias error after the first 10 minutes: x, y within 5× the 0.005 °/h instability; z not, and the filter
+    # says why: the turns observe the vertical bias only to σ ≈ 9× the instability, and the error is inside it
     err = np.sqrt(np.mean((best.gyro_bias_est_dph - best.gyro_bias_true_dph)[late] ** 2, axis=0))
-    assert np.all(err[:2] <= 5 * 0.005) and err[2] <= 10 * 0.005, err
+    assert np.all(err[:2] <= 5 * 0.005), err
+    sig_z = best.solution.sigma[late, 11].mean() / DPH_TO_RPS
+    assert sig_z > 5 * 0.005 and err[2] < sig_z, (err, sig_z)
 
 
 
