@@ -182,6 +182,12 @@ def build_parser():
     nv.add_argument("--gyro-bias-instability-tau-s", type=float, default=300.0,
                     help="filter: its correlation time, s")
     nv.add_argument("--accel-bias-sigma", type=float, default=25.0, help="filter: accelerometer bias σ, µg")
+    nv.add_argument("--scale-factor-states", action="store_true",
+                    help="filter: estimate the three gyro scale factors (observable while the body turns)")
+    nv.add_argument("--gyro-sf-sigma", type=float, default=1000.0, help="filter: their initial σ, ppm")
+    nv.add_argument("--misalignment-states", action="store_true",
+                    help="filter: estimate the six gyro misalignments (observable while the body turns)")
+    nv.add_argument("--gyro-misalignment-sigma", type=float, default=100.0, help="filter: their initial σ, µrad")
     nv.add_argument("--init-tilt-sigma", type=float, default=None,
                     help="filter: initial roll/pitch σ, deg (default: from the alignment, or 0.005)")
     nv.add_argument("--init-heading-sigma", type=float, default=None,
@@ -203,6 +209,9 @@ def build_parser():
                     help="filter: how long a temperature-driven drift lasts one way (a warm-up, a ramp), s")
     nv.add_argument("--gyro-sf-misalignment", type=float, default=None,
                     help="filter: unmodelled gyro scale factor + misalignment, ppm (µrad): covers turns")
+    nv.add_argument("--rotation-tau-s", default="10", metavar="S|auto",
+                    help="filter: duration of a typical turn for --gyro-sf-misalignment, s; 'auto': the longest "
+                         "turn in the record")
     nv.add_argument("--init-pos-sigma", type=float, default=1.0, help="filter: initial position σ, m")
     nv.add_argument("--init-vel-sigma", type=float, default=0.01, help="filter: initial velocity σ, m/s")
     nv.add_argument("--recalibrate", default=None, metavar="FIELD.json",

@@ -4,6 +4,7 @@ Fifteen states (Groves 2nd ed. ch. 14, local-navigation-frame form), all SI::
 
     x = [δr_N, δr_E, δr_D,  δv_N, δv_E, δv_D,  ψ_N, ψ_E, ψ_D,  δb_g (3, body),  δb_a (3, body)]
         (+ δs_g (3, body): gyro scale-factor errors, with ``scale_factor_states``)
+        (+ δm_g (6, body): gyro misalignment / non-orthogonality, with ``misalignment_states``)
 
 Errors are *estimate minus truth*; ψ is defined by C_nb,est = (I + [ψ×]) C_nb,true. The gyro
 fed to the INS is ``ω̃ − f(T) − b̂_g``: the RBF prediction f(T) is removed deterministically
@@ -82,6 +83,11 @@ class EKFConfig:
         instantaneous bias): :attr:`ResidualBiasEKF.bias_instability_var`.
     gyro_bias_instability_tau_s : array_like (3,)
         Its correlation time, s.
+    misalignment_states : bool
+        Add six gyro misalignment / non-orthogonality states (the off-diagonal of M in δω = M·ω, random
+        constants, rad): what turns a vehicle's tilt in its turns. Observable only while the body rotates.
+    gyro_misalignment_sigma : float
+        Their initial σ, rad.
     """
 
     gyro_arw: float = 5.8e-7
@@ -98,9 +104,11 @@ class EKFConfig:
     accel_bias_rw: tuple | None = None
     gyro_bias_instability: tuple | None = None
     gyro_bias_instability_tau_s: tuple = (300.0, 300.0, 300.0)
+    misalignment_states: bool = False
+    gyro_misalignment_sigma: float = 1e-4
 
     def __post_init__(self):
-        for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps", "gyro_sf_sigma"):
+        for k in ("gyro_arw", "accel_vrw", "pos_sigma_m", "vel_sigma_mps", "gyro_sf_sigma", "gyro_misalignment_sigma"):
             v = getattr(self, k)
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"`{k}` must be positive, got {v!r}")
@@ -167,15 +175,31 @@ def rbf_process_noise(temp_rate_cps, extrapolated, rate_sigma_rps_per_cps, extra
     return 2.0 * s**2 / tau_s
 
 
+# the off-diagonal gyro misalignment states, in order: (row, column) of M in δω = M·ω
+_MA_ROW = np.array([0, 0, 1, 1, 2, 2])
+_MA_COL = np.array([1, 2, 0, 2, 0, 1])
+
+
 @njit(cache=True)
 def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
-    """Continuous error-state matrix F (n×n, n = 15 or 18) of the local-navigation-frame INS error equations.
+    """Continuous error-state matrix F (n×n, n = 15 or 18: with the gyro scale-factor states).
+
+    See :func:`_dynamics` for the terms; this is its public form without misalignment states.
+    """
+    return _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, n == 18, -1)
+
+
+@njit(cache=True)
+def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
+    """Continuous error-state matrix F (n×n, 15–24 states) of the local-navigation-frame INS error equations.
 
     Groves eq. 14.63–14.71 with the terms that matter for a land or marine INS: attitude
     error driven by the earth/transport rate, by the velocity and latitude errors (the
     Schuler loop) and by the residual gyro bias; velocity error by the tilt through the
     specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
-    With n = 18 the gyro scale-factor errors drive the attitude error through C_nb·diag(ω_ib_b).
+    With ``sf`` the gyro scale-factor errors (states 15–17) drive the attitude error through C_nb·diag(ω_ib_b);
+    with ``ima`` ≥ 0 the six off-diagonal misalignments m (states ima…ima+5; δω_r = m_rc·ω_c) through
+    C_nb[:, r]·ω_c.
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
@@ -198,15 +222,20 @@ def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
     F[6:9, 9:12] = C_nb
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
-    if n == 18:
+    if sf:
         for j in range(3):
             for i in range(3):
                 F[6 + i, 15 + j] = C_nb[i, j] * omega_b[j]
+    if ima >= 0:
+        for k in range(6):
+            r, c = _MA_ROW[k], _MA_COL[k]
+            for i in range(3):
+                F[6 + i, ima + k] = C_nb[i, r] * omega_b[c]
     return F
 
 
 @njit(cache=True)
-def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt):
+def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima):
     """Φ and Q_d over an interval, accumulated over S sub-intervals.
 
     C_nb (S, 3, 3), f_n (S, 3) and omega_b (S, 3) are the means over each sub-interval of
@@ -221,7 +250,7 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt):
     Phi = np.eye(n)
     Qd = np.zeros((n, n))
     for s in range(S):
-        Fd = error_dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n) * ds
+        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima) * ds
         Pi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
         Qi = (Pi * qc) @ Pi.T
         for i in range(n):
@@ -246,7 +275,7 @@ def _correct_nav(state, x):
 
 
 class ResidualBiasEKF:
-    """Closed-loop 15-state (18 with gyro scale factors) INS error filter on filterpy.
+    """Closed-loop 15-state INS error filter on filterpy (+3 gyro scale factors, +6 gyro misalignments).
 
     Parameters
     ----------
@@ -260,6 +289,8 @@ class ResidualBiasEKF:
         Accumulated accelerometer bias estimate, m/s².
     gyro_sf_ : ndarray, shape (3,)
         Accumulated gyro scale-factor estimate (zeros without those states).
+    gyro_misalignment_ : ndarray, shape (6,)
+        Accumulated misalignment estimate (m_xy, m_xz, m_yx, m_yz, m_zx, m_zy), rad (zeros without).
     P : ndarray, shape (n, n)
     bias_instability_var : ndarray, shape (3,)
         Variance of the bias part that is not a state (the square of ``gyro_bias_instability``), rad²/s²;
@@ -270,13 +301,19 @@ class ResidualBiasEKF:
 
     def __init__(self, config: EKFConfig | None = None):
         self.config = c = config or EKFConfig()
-        self.DIM = 18 if c.scale_factor_states else 15
+        self.has_scale_factor = bool(c.scale_factor_states)
+        # the misalignment states come after the scale factors (or after the accelerometer biases)
+        self.i_misalignment = 15 + 3 * self.has_scale_factor if c.misalignment_states else -1
+        self.DIM = 15 + 3 * self.has_scale_factor + 6 * bool(c.misalignment_states)
+        self.rotates = self.has_scale_factor or bool(c.misalignment_states)
         self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
         self.kf.x = np.zeros((self.DIM, 1))
         p0 = np.r_[np.full(3, c.pos_sigma_m), np.full(3, c.vel_sigma_mps), c.att_sigma_rad, c.gyro_bias_sigma,
-                   c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma)]
+                   c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma),
+                   np.full(6 if c.misalignment_states else 0, c.gyro_misalignment_sigma)]
         self.kf.P = np.diag(p0**2)
         self.gyro_sf_ = np.zeros(3)
+        self.gyro_misalignment_ = np.zeros(6)
         self.gyro_bias_ = np.zeros(3)
         # measurement matrices of the velocity (ZUPT, velocity fix) and position updates
         self._H_vel = np.zeros((3, self.DIM))
@@ -307,7 +344,9 @@ class ResidualBiasEKF:
             q_att += float(np.max(2 * s_bi**2 * np.asarray(c.gyro_bias_instability_tau_s, dtype=float)))
         self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, q_att), qb,
                                    qa, np.full(3 if c.scale_factor_states else 0,
-                                                           (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0)])
+                                                           (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0),
+                                   np.full(6 if c.misalignment_states else 0,
+                                           (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0)])
 
     @property
     def P(self):
@@ -356,8 +395,8 @@ class ResidualBiasEKF:
                 qc[9:12] += np.asarray(extra_gyro_bias_psd, dtype=float)
             if extra_accel_bias_psd is not None:
                 qc[12:15] += np.asarray(extra_accel_bias_psd, dtype=float)
-        if self.DIM == 18 and omega_ib_b is None:
-            raise ValueError("`omega_ib_b` is required when the filter has scale-factor states")
+        if self.rotates and omega_ib_b is None:
+            raise ValueError("`omega_ib_b` is required when the filter has scale-factor or misalignment states")
         C = np.ascontiguousarray(C_nb, dtype=float).reshape(-1, 3, 3)
         f = np.ascontiguousarray(f_n, dtype=float).reshape(-1, 3)
         w = np.zeros((C.shape[0], 3)) if omega_ib_b is None else np.ascontiguousarray(omega_ib_b,
@@ -366,7 +405,7 @@ class ResidualBiasEKF:
             raise ValueError(f"`C_nb`, `f_n` and `omega_ib_b` must describe the same number of sub-intervals, got "
                              f"{C.shape[0]}, {f.shape[0]} and {w.shape[0]}")
         Phi, Qd = _phi_qd(C, f, float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
-                          float(dt))
+                          float(dt), self.has_scale_factor, self.i_misalignment)
         self.kf.F = Phi
         self.kf.Q = Qd
         self.kf.predict()
@@ -489,6 +528,17 @@ class ResidualBiasEKF:
         z = np.array([(a[0] - b[0]) * (rn + a[2]), (a[1] - b[1]) * (re + a[2]) * math.cos(a[0]), -(a[2] - b[2])])
         return self._update(z, self._H_pos, R, "position fix")
 
+    def compensate_increments(self, d):
+        """Remove the estimated scale factor and misalignment from gyro increments ``d`` (R, 3), first order:
+        d − ŝ∘d − M̂·d."""
+        if self.has_scale_factor:
+            d = d - self.gyro_sf_ * d
+        if self.i_misalignment >= 0:
+            m = self.gyro_misalignment_
+            d = d - np.column_stack([m[0] * d[:, 1] + m[1] * d[:, 2], m[2] * d[:, 0] + m[3] * d[:, 2],
+                                     m[4] * d[:, 0] + m[5] * d[:, 1]])
+        return d
+
     def correct(self, state):
         """Apply the error estimate to a strapdown state (flat (16,) array, modified in place) and reset.
 
@@ -500,7 +550,9 @@ class ResidualBiasEKF:
         _correct_nav(state, x)
         self.gyro_bias_ = self.gyro_bias_ + x[9:12]
         self.accel_bias_ = self.accel_bias_ + x[12:15]
-        if self.DIM == 18:
+        if self.has_scale_factor:
             self.gyro_sf_ = self.gyro_sf_ + x[15:18]
+        if self.i_misalignment >= 0:
+            self.gyro_misalignment_ = self.gyro_misalignment_ + x[self.i_misalignment:self.i_misalignment + 6]
         self.kf.x = np.zeros((self.DIM, 1))
         return state

@@ -46,7 +46,8 @@ def _ekf_config(a, alignment_sigmas=None):
     from insthermal.ekf import EKFConfig
 
     for flag in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "accel_bias_sigma", "init_pos_sigma",
-                 "init_vel_sigma", "accel_bias_tau_s", "gyro_bias_instability_tau_s"):
+                 "init_vel_sigma", "accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_sf_sigma",
+                 "gyro_misalignment_sigma"):
         _positive(getattr(a, flag), "--" + flag.replace("_", "-"))
     if not a.gyro_bias_tau_s > 0:  # inf is allowed: a random constant
         raise ValueError(f"--gyro-bias-tau-s must be a positive number or inf, got {a.gyro_bias_tau_s!r}")
@@ -62,11 +63,26 @@ def _ekf_config(a, alignment_sigmas=None):
         head = alignment_sigmas[1] if head is None else head
     tilt = 0.005 if tilt is None else _positive(tilt, "--init-tilt-sigma")
     head = 0.05 if head is None else _positive(head, "--init-heading-sigma")
-    return EKFConfig(**bi, gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
+    return EKFConfig(**bi, scale_factor_states=a.scale_factor_states, gyro_sf_sigma=a.gyro_sf_sigma * 1e-6,
+                     misalignment_states=a.misalignment_states,
+                     gyro_misalignment_sigma=a.gyro_misalignment_sigma * 1e-6,
+                     gyro_arw=a.gyro_arw * ARW_DPSH_TO_RPSS, accel_vrw=a.accel_vrw * VRW_MPSSH_TO_MPSS,
                      gyro_bias_sigma=(a.gyro_bias_sigma * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(a.gyro_bias_tau_s,) * 3,
                      accel_bias_sigma=(a.accel_bias_sigma * UG_TO_MPS2,) * 3, pos_sigma_m=a.init_pos_sigma,
                      vel_sigma_mps=a.init_vel_sigma, att_sigma_rad=(tilt * DEG, tilt * DEG, head * DEG),
                      accel_bias_rw=(2 * (a.accel_bias_instability * UG_TO_MPS2) ** 2 / a.accel_bias_tau_s,) * 3)
+
+
+def _tau_or_auto(text, flag):
+    if str(text).strip().lower() == "auto":
+        return "auto"
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{flag} must be a positive number of seconds or 'auto', got {text!r}")
+    return v
 
 
 def _coeffs(text, flag, factor):
@@ -171,7 +187,8 @@ def cmd_navigate(a):
                     accel_bias_temp_coeff=_coeffs(a.accel_temp_coeff, "--accel-temp-coeff", UG_TO_MPS2),
                     gyro_bias_rate_coeff=_coeffs(a.gyro_rate_coeff, "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
                     temp_coeff_tau_s=_positive(a.temp_coeff_tau_s, "--temp-coeff-tau-s"),
-                    gyro_sf_misalignment=None if sfm is None else sfm * 1e-6, smooth=bool(a.recalibrate))
+                    gyro_sf_misalignment=None if sfm is None else sfm * 1e-6, smooth=bool(a.recalibrate),
+                    rotation_tau_s=_tau_or_auto(a.rotation_tau_s, "--rotation-tau-s"))
     if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.gyro_temp_coeff_extrapolated,
                                                           a.accel_temp_coeff, a.gyro_rate_coeff)):
         raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "

@@ -85,16 +85,23 @@ class NavConfig:
         k·dT/dt, and the filter's random-walk PSD is raised by (k·abs(dT/dt))²·τ at every epoch
         (τ = ``temp_coeff_tau_s``), so that its σ grows at least as fast as the drift over τ.
         Needs a temperature column.
-    temp_coeff_tau_s : float
-        The time over which the temperature-driven drift must be covered, s.
+    temp_coeff_tau_s : float or 'auto'
+        The time over which the temperature-driven drift must be covered, s. ``'auto'``: from the record's
+        own temperature, τ = (∫|dT/dt| dt)² / ∫(dT/dt)² dt (at least 600 s) — the length of a ramp at constant
+        rate, 2τ_w for a long exponential warm-up of time constant τ_w — at which the walk's variance over
+        the record, ∫(k·dT/dt)²·τ dt, equals the square of the largest drift the record allows,
+        (k·∫|dT/dt| dt)²; for a warm-up (a rate that only slows) the walk is ahead of the drift throughout.
     gyro_sf_misalignment : float, optional
         Unmodelled gyro scale-factor and misalignment error m (dimensionless, e.g. 20 µrad +
         5 ppm): a rotation by L rad turns the attitude by up to m·L. The filter's attitude PSD is
         raised at every epoch by m²·L²·τ/Δt² (L: the epoch's rotation path, Δt: its length,
         τ = ``rotation_tau_s``): a random walk that grows as fast as that systematic error over a
         turn lasting τ.
-    rotation_tau_s : float
-        Duration of a typical turn or sweep, s.
+    rotation_tau_s : float or 'auto'
+        Duration of a typical turn or sweep, s. ``'auto'``: the longest rotation in the record — each run of
+        samples turning faster than ``rotation_rate_threshold`` counts with (∫|ω| dt)² / ∫|ω|² dt (its
+        duration at a constant rate) — so that the walk covers m·L by the end of every turn (a fixed 10 s
+        under-covered the 18–36 s turns of the land-vehicle cycle: tilt ANEES over its band on 28 % of epochs).
     gyro_bias_temp_coeff_extrapolated : tuple of 3, optional
         The same where the thermal model extrapolates (outside its calibrated range it is blind: a clamped
         model leaves the unit's whole thermal slope), rad/s/°C; default ``gyro_bias_temp_coeff``.
@@ -122,9 +129,9 @@ class NavConfig:
     nis_window: int = 60
     gyro_bias_temp_coeff: tuple | None = None
     accel_bias_temp_coeff: tuple | None = None
-    temp_coeff_tau_s: float = 600.0
+    temp_coeff_tau_s: float | str = 600.0
     gyro_sf_misalignment: float | None = None
-    rotation_tau_s: float = 10.0
+    rotation_tau_s: float | str = 10.0
     gyro_bias_rate_coeff: tuple | None = None
     smooth: bool = False
     gyro_bias_temp_coeff_extrapolated: tuple | None = None
@@ -132,6 +139,11 @@ class NavConfig:
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
             raise ValueError(f"`vertical` must be 'auto', 'free' or 'hold', got {self.vertical!r}")
+        for k in ("temp_coeff_tau_s", "rotation_tau_s"):
+            tau = getattr(self, k)
+            number = isinstance(tau, int | float) and not isinstance(tau, bool) and math.isfinite(tau) and tau > 0
+            if not (number or (isinstance(tau, str) and tau == "auto")):
+                raise ValueError(f"`{k}` must be a positive number of seconds or 'auto', got {tau!r}")
         for k in ("align_s", "output_interval_s", "block_s"):
             v = getattr(self, k)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
@@ -276,7 +288,8 @@ class NavSolution:
 
     @property
     def state_names(self):
-        return _STATE_NAMES[: self.sigma.shape[1]]
+        """Names of the error states, in the order of :attr:`sigma`."""
+        return tuple(self.info.get("state_names", _STATE_NAMES[: self.sigma.shape[1]]))
 
     @property
     def rpy(self):
@@ -428,6 +441,24 @@ def _event_epochs(a, t_s, t0, dt, name):
     return ends
 
 
+ROTATION_RATE_THRESHOLD = math.radians(0.5)  # rad/s: what counts as turning (a vehicle's turn, a sweep)
+
+
+def _longest_rotation_s(record, threshold=ROTATION_RATE_THRESHOLD):
+    """Longest rotation in a record, s: over each run of samples with |ω| > ``threshold``, (∫|ω| dt)² / ∫|ω|² dt
+    (the run's duration if the rate is constant, shorter if it peaks). 1 s if nothing turns."""
+    w = record.intervals()
+    rate = np.sqrt(np.einsum("ij,ij->i", record.dtheta, record.dtheta)) / w
+    on = np.r_[False, rate > threshold, False]
+    edges = np.flatnonzero(np.diff(on.astype(np.int8)))
+    if edges.size == 0:
+        return 1.0
+    c1, c2 = np.r_[0.0, np.cumsum(rate * w)], np.r_[0.0, np.cumsum(rate * rate * w)]
+    s, e = edges[::2], edges[1::2]
+    a1, a2 = c1[e] - c1[s], c2[e] - c2[s]
+    return float(max(1.0, np.max(a1 * a1 / a2)))
+
+
 def _epoch_means(rows, counts):
     """Means of consecutive runs of rows: ``rows`` (R, d) split into epochs of ``counts`` (E,) rows → (E, d)."""
     idx = np.repeat(np.arange(counts.size), counts)
@@ -531,6 +562,19 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                   or tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
+    tau_T = cfg.temp_coeff_tau_s
+    if tau_T == "auto":
+        if rate is None:
+            tau_T = 600.0
+        else:
+            w = record.intervals()
+            a1, a2 = float(np.sum(np.abs(rate) * w)), float(np.sum(rate**2 * w))
+            tau_T = max(600.0, a1 * a1 / a2) if a2 > 0 else 600.0
+        info["temp_coeff_tau_s"] = tau_T
+    tau_rot = cfg.rotation_tau_s
+    if tau_rot == "auto":
+        tau_rot = _longest_rotation_s(record) if cfg.gyro_sf_misalignment else 10.0
+        info["rotation_tau_s"] = tau_rot
     accel_T = None
     if kr_g is not None:
         # d²T/dt² from the smoothed rate, smoothed again over the same window (it is a second derivative)
@@ -602,6 +646,9 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     ekf = ResidualBiasEKF(ekf_cfg) if use_filter else None
     if use_filter:
         info["ekf_config"] = ekf_cfg
+        info["state_names"] = _STATE_NAMES[:15 + 3 * ekf.has_scale_factor] + (
+            ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
+            if ekf.i_misalignment >= 0 else ())
     dim = ekf.DIM if ekf is not None else 15
     post = np.empty((K, 10))
     sig = np.full((K, dim), np.nan)
@@ -683,8 +730,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             j0, j1 = starts[k] - r0, ends[k] - r0
             cnt = j1 - j0
             d = dth[j0:j1] - ekf.gyro_bias_ * (dt if uniform else dk[j0:j1])
-            if ekf.DIM == 18:
-                d = d - ekf.gyro_sf_ * d  # (ω̃ − b̂)/(1 + ŝ) to first order
+            if ekf.rotates:
+                d = ekf.compensate_increments(d)  # (ω̃ − b̂)/(1 + ŝ + M̂) to first order
             v = dvb[j0:j1] - ekf.accel_bias_ * (dt if uniform else dk[j0:j1])
             fk = f_rows[j0:j1].mean(axis=0) if f_rows is not None else np.zeros(3)
             f_mean[k] = fk
@@ -713,20 +760,20 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             if cfg.gyro_sf_misalignment:
                 L = float(np.sqrt((d * d).sum(axis=1)).sum())
                 T = cnt * dt
-                extra_att = (cfg.gyro_sf_misalignment * L) ** 2 * cfg.rotation_tau_s / (T * T)
+                extra_att = (cfg.gyro_sf_misalignment * L) ** 2 * tau_rot / (T * T)
             if kr_g is not None:
-                eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * cfg.temp_coeff_tau_s
+                eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * tau_T
                 extra = eg if extra is None else extra + eg
             if tc_g is not None or tc_gx is not None or tc_a is not None:
                 rr = abs(float(rate[starts[k]]))
                 tk = tc_gx if f_rows is not None and fl[j0:j1].any() else tc_g
                 if tk is not None:
-                    eg = (tk * rr) ** 2 * cfg.temp_coeff_tau_s
+                    eg = (tk * rr) ** 2 * tau_T
                     extra = eg if extra is None else extra + eg
                 if tc_a is not None:
-                    extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
+                    extra_a = (tc_a * rr) ** 2 * tau_T
             w_b = None
-            if ekf.DIM == 18:
+            if ekf.rotates:
                 w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
                     / (cnts[:, None] * dt)
             ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),

@@ -269,7 +269,10 @@ def _ekf_flags(sol):
             f"--init-pos-sigma {c.pos_sigma_m!r}", f"--init-vel-sigma {c.vel_sigma_mps!r}"] + (
         [f"--gyro-bias-instability {c.gyro_bias_instability[0] / DPH_TO_RPS!r}",
          f"--gyro-bias-instability-tau-s {float(c.gyro_bias_instability_tau_s[0])!r}"]
-        if c.gyro_bias_instability is not None else []) + _nav_flags(sol, c)
+        if c.gyro_bias_instability is not None else []) + (
+        ["--scale-factor-states", f"--gyro-sf-sigma {c.gyro_sf_sigma * 1e6!r}"] if c.scale_factor_states else []) + (
+        ["--misalignment-states", f"--gyro-misalignment-sigma {c.gyro_misalignment_sigma * 1e6!r}"]
+        if c.misalignment_states else []) + _nav_flags(sol, c)
 
 
 def _nav_flags(sol, c):
@@ -289,6 +292,8 @@ def _nav_flags(sol, c):
     out.append(f"--temp-coeff-tau-s {float(n.temp_coeff_tau_s)!r}")
     if n.gyro_sf_misalignment:
         out.append(f"--gyro-sf-misalignment {n.gyro_sf_misalignment * 1e6!r}")
+        tau = n.rotation_tau_s
+        out.append(f"--rotation-tau-s {tau if isinstance(tau, str) else repr(float(tau))}")
     return out
 
 

@@ -181,7 +181,8 @@ SCHEMA = {
             # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
             "initial_heading_sigma_deg": (_NUM, False, 0.05, _pos),
             "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos),
-            "scale_factor_states": (bool, False, False, None)},
+            "scale_factor_states": (bool, False, False, None),
+            "misalignment_states": (bool, False, False, None)},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
 # keys where +inf means something (a random constant)
@@ -501,6 +502,8 @@ def _ekf_config(scn, spec, residual):
         # accelerometer bias instability as a random walk of the same short-term spread, 2σ²/τ
         accel_bias_rw=(2 * (spec.accel_bi_ug * UG_TO_MPS2) ** 2 / spec.accel_bi_tau_s if noise else 0.0,) * 3,
         pos_sigma_m=0.01, vel_sigma_mps=0.001, scale_factor_states=e["scale_factor_states"],
+        misalignment_states=e["misalignment_states"],
+        gyro_misalignment_sigma=max(3 * spec.gyro_misalign_urad * 1e-6, 1e-6),
         gyro_sf_sigma=max(3 * spec.gyro_sf_ppm * 1e-6, 1e-6),
         att_sigma_rad=(math.radians(e["initial_tilt_sigma_deg"]),) * 2
         + (math.radians(e["initial_heading_sigma_deg"]),),
@@ -585,9 +588,10 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     # outside the model's calibrated range (clamped) the residual moves with the whole slope
     tc_gx = tuple(k1 * DPH_TO_RPS) if imu_s["thermal"] and model is not None else None
     # unmodelled scale factor + misalignment, from the datasheet (the states are optional)
-    sfm = (spec.gyro_misalign_urad * 1e-6 + spec.gyro_sf_ppm * 1e-6) * math.sqrt(2) if imu_s["noise"] else None
-    if use_ekf and scn["ekf"]["scale_factor_states"]:
-        sfm = spec.gyro_misalign_urad * 1e-6 * math.sqrt(2) if imu_s["noise"] else None
+    # (what the filter's states estimate is not covered twice)
+    sf_left = 0.0 if use_ekf and scn["ekf"]["scale_factor_states"] else spec.gyro_sf_ppm * 1e-6
+    ma_left = 0.0 if use_ekf and scn["ekf"]["misalignment_states"] else spec.gyro_misalign_urad * 1e-6
+    sfm = (sf_left + ma_left) * math.sqrt(2) if imu_s["noise"] and sf_left + ma_left > 0 else None
     # the rate (Shupe) term: all of it without a rate input, a tenth with one (per °C/s)
     kr = np.abs(np.asarray(spec.gyro_kr_dph_per_cpm)) * DPH_TO_RPS * 60.0
     kr_g = tuple((0.1 if v == "rbf-rate+ekf" else 1.0) * kr) if imu_s["thermal"] else None
@@ -597,7 +601,7 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
                      gyro_bias_psd=extra_q, use_filter=use_ekf, accel_bias_temp_coeff=tc_a,
                      gyro_bias_temp_coeff=tc_g, gyro_bias_temp_coeff_extrapolated=tc_gx,
                      gyro_sf_misalignment=sfm, gyro_bias_rate_coeff=kr_g,
-                     temp_coeff_tau_s=max(600.0, tau_T), **init, **extra)
+                     temp_coeff_tau_s=max(600.0, tau_T), rotation_tau_s="auto", **init, **extra)
 
 
 def _world(scn, spec, tparams, seed):

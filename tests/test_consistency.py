@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from insthermal.units import DPH_TO_RPS
 from sim.closedloop import judge
 from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario
 
@@ -50,8 +51,10 @@ LO, HI = chi2.ppf([0.025, 0.975], 3 * RUNS) / RUNS
 
 @pytest.mark.parametrize("variant", ["rbf+ekf", "ekf"])
 def test_land_vehicle_gnss_full_error_model_is_consistent(variant):
-    """Noise, scale factor, misalignment, thermal drift of the navigation preset; GNSS position + velocity."""
-    anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", variant, 600.0, 10.0, 1800.0)
+    """Noise, scale factor, misalignment, thermal drift of the navigation preset; GNSS position + velocity; the
+    whole hour (at 10 min the warm-up's accelerometer drift and eight turns' misalignment had not yet shown:
+    with a fixed 1200 s temperature τ and 10 s turn τ the attitude ANEES left its band on 28 % of the epochs)."""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", variant, 3600.0, 10.0, 3600.0)
     # the measurements agree with the filter (two NIS of 3 dof per epoch, averaged per 3 dof)
     ok = np.isfinite(anis)
     assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
@@ -91,35 +94,28 @@ def test_tactical_chamber_cycle_with_zupt_is_consistent():
 
 
 def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
-    """rbf+ekf against ekf, rbf and none with GNSS position + velocity (the shipped scenario at 20 Hz IMU).
+    """rbf+ekf against ekf, rbf and none with GNSS position + velocity (the shipped scenario at 20 Hz IMU, with
+    its scale-factor and misalignment states): lower roll, pitch and yaw RMS than every other variant — also
+    than free-inertial rbf, which starts with an exactly right attitude (with the misalignment covered by
+    attitude noise instead of estimated, the tilt stopped at the b/g floor, 0.086′, above rbf's 0.064′).
 
-    Where rbf+ekf does not beat free-inertial rbf (which starts with an exactly right attitude, and needs
-    no observability), the filter's own σ is the reason: the tilt cannot be known better than the
-    accelerometer bias allows, b/g (25 µg → 0.086′), and the error sits at that σ.
+    The bias error after 10 minutes: x, y within 5× the 0.005 °/h instability; z not, and the filter says why:
+    the turns observe the vertical bias only to σ_z ≈ 8× the instability, and the error is inside it.
     """
-    import math
-
-    from insthermal.units import DPH_TO_RPS, UG_TO_MPS2
-
     res = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=20))
     s = res.summary()
     rms = {v: np.array([s[v]["attitude_error_deg"][a]["rms"] for a in ("roll", "pitch", "yaw")]) for v in s["variants"]}
+    for other in ("ekf", "rbf", "none"):
+        assert np.all(rms["rbf+ekf"] < rms[other]), (other, rms["rbf+ekf"] * 60, rms[other] * 60)
     best = res.variants["rbf+ekf"]
-    assert np.all(rms["rbf+ekf"] < rms["ekf"]) and np.all(rms["rbf+ekf"] < rms["none"])
-    assert rms["rbf+ekf"][2] < rms["rbf"][2] and rms["rbf+ekf"][1] < rms["rbf"][1]
     late = best.t_s > 600.0
-    sig = np.degrees(best.solution.sigma_rpy())[late].mean(axis=0)
-    b_over_g = 25.0 * UG_TO_MPS2 / 9.8
-    # the tilt σ sits at the accelerometer floor, and the error at its σ: no tuning can do better
-    assert np.all(sig[:2] > 0.9 * math.degrees(b_over_g)), sig * 60
-    assert np.all(rms["rbf+ekf"][:2] < 1.2 * sig[:2])
-    # bias error after the first 10 minutes: x, y within 5× the 0.005 °/h instability; z not, and the filter
-    # says why: the turns observe the vertical bias only to σ ≈ 9× the instability, and the error is inside it
     err = np.sqrt(np.mean((best.gyro_bias_est_dph - best.gyro_bias_true_dph)[late] ** 2, axis=0))
     assert np.all(err[:2] <= 5 * 0.005), err
     sig_z = best.solution.sigma[late, 11].mean() / DPH_TO_RPS
     assert sig_z > 5 * 0.005 and err[2] < sig_z, (err, sig_z)
-
+    # the states it carries for that
+    assert best.solution.state_names[-6:] == ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz",
+                                              "gyro_mis_zx", "gyro_mis_zy")
 
 
 def test_land_vehicle_nhc_odometer_ranking_and_the_heading_it_cannot_see():

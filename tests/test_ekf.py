@@ -211,7 +211,8 @@ def test_accumulated_transition_matrix_converges_to_the_matrix_exponential():
     exact = expm(F * dt)
     errs = []
     for S in (1, 4, 16):
-        Phi, Qd = _phi_qd(np.tile(C, (S, 1, 1)), np.tile(f, (S, 1)), 0.7, 100.0, v, gm, np.zeros((S, 3)), qc, dt)
+        Phi, Qd = _phi_qd(np.tile(C, (S, 1, 1)), np.tile(f, (S, 1)), 0.7, 100.0, v, gm, np.zeros((S, 3)), qc, dt,
+                          False, -1)
         errs.append(np.abs(Phi - exact).max())
         assert np.allclose(Qd, Qd.T) and np.linalg.eigvalsh(Qd).min() > -1e-18
     assert errs[0] > errs[1] > errs[2]
@@ -272,3 +273,25 @@ def test_bias_instability_outside_the_state_is_the_attitude_walk_that_bounds_its
     closed = 2 * s_bi**2 * tau * (t - tau * (1 - np.exp(-t / tau)))
     assert np.all(np.array(var_path) < 1.15 * 2 * s_bi**2 * tau * t)
     assert np.array(var_path)[-1] == pytest.approx(closed[-1], rel=0.1)
+
+
+def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply():
+    """δω_r = m_rc·ω_c: each misalignment state turns ψ at C_nb[:, r]·ω_c; the feedback removes M̂·d from the
+    increments; 15 + 3 + 6 = 24 states."""
+    from insthermal.ekf import _dynamics
+    from insthermal.rotation import euler_to_dcm
+
+    C = euler_to_dcm(np.array([0.1, -0.2, 0.7]))
+    w = np.array([0.01, -0.02, 0.09])
+    F = _dynamics(C, np.array([0.0, 0.0, -9.8]), 0.7, 0.0, np.zeros(3), np.zeros(3), w, 24, True, 18)
+    M = np.zeros((3, 3))
+    for k, (r, c) in enumerate([(0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1)]):
+        np.testing.assert_allclose(F[6:9, 18 + k], C[:, r] * w[c], rtol=1e-15)
+        M[r, c] = 1e-4 * (k + 1)
+    # the six columns together are C_nb·M·ω for any M
+    np.testing.assert_allclose(F[6:9, 18:24] @ (1e-4 * np.arange(1, 7)), C @ M @ w, rtol=1e-12)
+    f = ResidualBiasEKF(EKFConfig(scale_factor_states=True, misalignment_states=True))
+    assert f.DIM == 24 and f.i_misalignment == 18
+    f.gyro_misalignment_ = 1e-4 * np.arange(1, 7)
+    d = np.array([[0.01, -0.02, 0.09]])
+    np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
