@@ -99,7 +99,7 @@ class NavConfig:
         turn lasting τ.
     rotation_tau_s : float or 'auto'
         Duration of a typical turn or sweep, s. ``'auto'``: the longest rotation in the record — each run of
-        samples turning faster than ``rotation_rate_threshold`` counts with (∫|ω| dt)² / ∫|ω|² dt (its
+        samples turning faster than 0.5 °/s (``ROTATION_RATE_THRESHOLD``) counts with (∫|ω| dt)² / ∫|ω|² dt (its
         duration at a constant rate) — so that the walk covers m·L by the end of every turn (a fixed 10 s
         under-covered the 18–36 s turns of the land-vehicle cycle: tilt ANEES over its band on 28 % of epochs).
     gyro_bias_temp_coeff_extrapolated : tuple of 3, optional
@@ -233,6 +233,9 @@ class NavSolution:
         Accelerometer bias estimate, m/s².
     gyro_sf : ndarray, shape (K, 3)
         Gyro scale-factor estimate (zeros without those states).
+    gyro_misalignment : ndarray, shape (K, 6) or None
+        Gyro misalignment estimate (m_xy, m_xz, m_yx, m_yz, m_zx, m_zy of δω = M·ω), rad; None without
+        those states.
     sigma : ndarray, shape (K, n)
         Filter 1σ of every error state after the epoch (NaN without a filter); the names are
         :attr:`state_names`.
@@ -275,6 +278,7 @@ class NavSolution:
     prior_gyro_bias: np.ndarray | None = None
     info: dict = field(default_factory=dict)
     smoothed: dict | None = None
+    gyro_misalignment: np.ndarray | None = None
 
     def __post_init__(self):
         k = self.t_s.shape[0]
@@ -658,6 +662,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     f_mean = np.zeros((K, 3))
     a_est = np.zeros((K, 3))
     sf_est = np.zeros((K, 3))
+    ma_est = np.zeros((K, 6)) if ekf is not None and ekf.i_misalignment >= 0 else None
     nis = np.full(K, np.nan)
     nis_dof = np.zeros(K, dtype=int)
     prior_state = np.full((K, 10), np.nan) if cfg.store_prior else None
@@ -830,6 +835,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             P_bg[k] = P[9:12, 9:12] + np.diag(ekf.bias_instability_var)
             a_est[k] = ekf.accel_bias_
             sf_est[k] = ekf.gyro_sf_
+            if ma_est is not None:
+                ma_est[k] = ekf.gyro_misalignment_
         e0 = e1
     if n_extrap:
         info["extrapolated_samples"] = n_extrap
@@ -848,7 +855,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     sol = NavSolution(t_s=t_s[ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(), q_nb=q.copy(),
                       gyro_bias=b_est, gyro_bias_thermal=f_mean, accel_bias=a_est, gyro_sf=sf_est, sigma=sig,
                       P_att=P_att, P_gyro_bias=P_bg, nis=nis, nis_dof=nis_dof, updates=updates, prior_state=prior_state,
-                      prior_P=prior_P, prior_gyro_bias=prior_b, info=info)
+                      prior_P=prior_P, prior_gyro_bias=prior_b, info=info, gyro_misalignment=ma_est)
     if cfg.smooth and use_filter:
         T_ep = rate_ep = None
         if record.temp_c is not None:

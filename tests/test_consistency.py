@@ -113,9 +113,21 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     assert np.all(err[:2] <= 5 * 0.005), err
     sig_z = best.solution.sigma[late, 11].mean() / DPH_TO_RPS
     assert sig_z > 5 * 0.005 and err[2] < sig_z, (err, sig_z)
-    # the states it carries for that
-    assert best.solution.state_names[-6:] == ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz",
-                                              "gyro_mis_zx", "gyro_mis_zy")
+    # the states it carries for that: the yaw turns observe the two misalignments that couple the z rate into
+    # x and y (σ below half the prior, the error inside 3σ); the other four stay at their prior
+    from sim.imu import ImuErrorModel
+    from sim.scenario import imu_spec
+
+    sol = best.solution
+    names = sol.state_names
+    assert names[-6:] == ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
+    scn = res.scenario
+    M = ImuErrorModel(imu_spec(scn), seed=scn["run"]["seed"], noise=True, thermal=True).constants["g_M"]
+    true = np.array([M[0, 1], M[0, 2], M[1, 0], M[1, 2], M[2, 0], M[2, 1]])
+    sig, prior = sol.sigma[-1, -6:], sol.sigma[0, -6:]
+    for k in (1, 3):  # m_xz, m_yz
+        assert sig[k] < 0.5 * prior[k] and abs(sol.gyro_misalignment[-1, k] - true[k]) < 3 * sig[k], (k, sig, true)
+    assert np.all(sig[[0, 2, 4, 5]] > 0.9 * prior[[0, 2, 4, 5]])
 
 
 def test_land_vehicle_nhc_odometer_ranking_and_the_heading_it_cannot_see():
