@@ -85,12 +85,8 @@ class NavConfig:
         k·dT/dt, and the filter's random-walk PSD is raised by (k·abs(dT/dt))²·τ at every epoch
         (τ = ``temp_coeff_tau_s``), so that its σ grows at least as fast as the drift over τ.
         Needs a temperature column.
-    temp_coeff_tau_s : float or 'auto'
-        The time over which the temperature-driven drift must be covered, s. ``'auto'``: from the record's
-        own temperature, τ = (∫|dT/dt| dt)² / ∫(dT/dt)² dt (at least 600 s) — the length of a ramp at constant
-        rate, 2τ_w for a long exponential warm-up of time constant τ_w — at which the walk's variance over
-        the record, ∫(k·dT/dt)²·τ dt, equals the square of the largest drift the record allows,
-        (k·∫|dT/dt| dt)²; for a warm-up (a rate that only slows) the walk is ahead of the drift throughout.
+    temp_coeff_tau_s : float
+        The time over which the temperature-driven drift must be covered, s.
     gyro_sf_misalignment : float, optional
         Unmodelled gyro scale-factor and misalignment error m (dimensionless, e.g. 20 µrad +
         5 ppm): a rotation by L rad turns the attitude by up to m·L. The filter's attitude PSD is
@@ -129,7 +125,7 @@ class NavConfig:
     nis_window: int = 60
     gyro_bias_temp_coeff: tuple | None = None
     accel_bias_temp_coeff: tuple | None = None
-    temp_coeff_tau_s: float | str = 600.0
+    temp_coeff_tau_s: float = 600.0
     gyro_sf_misalignment: float | None = None
     rotation_tau_s: float | str = 10.0
     gyro_bias_rate_coeff: tuple | None = None
@@ -139,12 +135,11 @@ class NavConfig:
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
             raise ValueError(f"`vertical` must be 'auto', 'free' or 'hold', got {self.vertical!r}")
-        for k in ("temp_coeff_tau_s", "rotation_tau_s"):
-            tau = getattr(self, k)
-            number = isinstance(tau, int | float) and not isinstance(tau, bool) and math.isfinite(tau) and tau > 0
-            if not (number or (isinstance(tau, str) and tau == "auto")):
-                raise ValueError(f"`{k}` must be a positive number of seconds or 'auto', got {tau!r}")
-        for k in ("align_s", "output_interval_s", "block_s"):
+        tau = self.rotation_tau_s
+        number = isinstance(tau, int | float) and not isinstance(tau, bool) and math.isfinite(tau) and tau > 0
+        if not (number or (isinstance(tau, str) and tau == "auto")):
+            raise ValueError(f"`rotation_tau_s` must be a positive number of seconds or 'auto', got {tau!r}")
+        for k in ("align_s", "output_interval_s", "block_s", "temp_coeff_tau_s"):
             v = getattr(self, k)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
@@ -566,15 +561,6 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                   or tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
-    tau_T = cfg.temp_coeff_tau_s
-    if tau_T == "auto":
-        if rate is None:
-            tau_T = 600.0
-        else:
-            w = record.intervals()
-            a1, a2 = float(np.sum(np.abs(rate) * w)), float(np.sum(rate**2 * w))
-            tau_T = max(600.0, a1 * a1 / a2) if a2 > 0 else 600.0
-        info["temp_coeff_tau_s"] = tau_T
     tau_rot = cfg.rotation_tau_s
     if tau_rot == "auto":
         tau_rot = _longest_rotation_s(record) if cfg.gyro_sf_misalignment else 10.0
@@ -767,16 +753,16 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 T = cnt * dt
                 extra_att = (cfg.gyro_sf_misalignment * L) ** 2 * tau_rot / (T * T)
             if kr_g is not None:
-                eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * tau_T
+                eg = (kr_g * abs(float(accel_T[starts[k]]))) ** 2 * cfg.temp_coeff_tau_s
                 extra = eg if extra is None else extra + eg
             if tc_g is not None or tc_gx is not None or tc_a is not None:
                 rr = abs(float(rate[starts[k]]))
                 tk = tc_gx if f_rows is not None and fl[j0:j1].any() else tc_g
                 if tk is not None:
-                    eg = (tk * rr) ** 2 * tau_T
+                    eg = (tk * rr) ** 2 * cfg.temp_coeff_tau_s
                     extra = eg if extra is None else extra + eg
                 if tc_a is not None:
-                    extra_a = (tc_a * rr) ** 2 * tau_T
+                    extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
             w_b = None
             if ekf.rotates:
                 w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \

@@ -29,6 +29,16 @@ def _record(traj, imu, m=None):
     return make_imu_record(traj, imu, sol, sensor_reading(sol), m)
 
 
+def _increment_columns(rec):
+    """The increments CSV columns of a record (rad, m/s per row)."""
+    cols = {"time_s": rec.t_s}
+    for i, a in enumerate("xyz"):
+        cols[f"gyro_{a}"] = rec.dtheta[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"accel_{a}"] = rec.dv[:, i]
+    return cols
+
+
 def _init(traj):
     from sim.closedloop import initial_rpy
 
@@ -64,12 +74,7 @@ def test_rates_and_increments_give_the_same_solution(tmp_path):
     for i, a in enumerate("xyz"):
         cols[f"accel_{a}"] = f[:, i] / 9.80665  # g
     write_columns_csv(tmp_path / "rates.csv", cols)
-    inc = {"time_s": rec.t_s}
-    for i, a in enumerate("xyz"):
-        inc[f"gyro_{a}"] = rec.dtheta[:, i]
-    for i, a in enumerate("xyz"):
-        inc[f"accel_{a}"] = rec.dv[:, i]
-    write_columns_csv(tmp_path / "inc.csv", inc)
+    write_columns_csv(tmp_path / "inc.csv", _increment_columns(rec))
     r1 = read_nav_csv(tmp_path / "rates.csv", gyro_unit="deg/s", accel_unit="g")
     r2 = read_nav_csv(tmp_path / "inc.csv", increments=True)
     cfg = NavConfig(**_init(traj))
@@ -273,12 +278,7 @@ def test_navigate_cli_with_nhc_and_odometer(tmp_path):
 
     traj = tj.manoeuvre(tj.LAND_VEHICLE, 600.0, 20, 40.0, heading_deg=30)
     rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=3))
-    cols = {"time_s": rec.t_s}
-    for i, a in enumerate("xyz"):
-        cols[f"gyro_{a}"] = rec.dtheta[:, i]
-    for i, a in enumerate("xyz"):
-        cols[f"accel_{a}"] = rec.dv[:, i]
-    w(tmp_path / "imu.csv", cols)
+    w(tmp_path / "imu.csv", _increment_columns(rec))
     from insthermal.rotation import quat_to_dcm
 
     idx = truth.idx
