@@ -142,7 +142,7 @@ SCHEMA = {
     "trajectory": {"kind": (str, True, None, lambda v: v in ("static", "manoeuvre")),
                    "heading_deg": (_NUM, False, 0.0, lambda v: -360 <= v <= 360),
                    "segments": (str, False, "land_vehicle", lambda v: v in ("land_vehicle", "turntable")),
-                   "roll_deg": (_NUM, False, 0.0, lambda v: abs(v) <= 90),
+                   "roll_deg": (_NUM, False, 0.0, lambda v: abs(v) <= 180),
                    "pitch_deg": (_NUM, False, 0.0, lambda v: abs(v) < 90)},
     "imu": {"grade": (str, True, None, lambda v: v in PRESETS), "noise": (bool, False, True, None),
             "thermal": (bool, False, True, None), "gyro_bias_dph": (list, False, [0.0, 0.0, 0.0], _vec3),
@@ -194,6 +194,7 @@ _ALLOWED = {
     ("site", "latitude_deg"): "|latitude| < 89°", ("site", "longitude_deg"): "−360…360°",
     ("site", "height_m"): "−1000…20000 m", ("trajectory", "kind"): "'static' or 'manoeuvre'",
     ("trajectory", "segments"): "'land_vehicle' or 'turntable'", ("trajectory", "heading_deg"): "−360…360°",
+    ("trajectory", "roll_deg"): "−180…180°", ("trajectory", "pitch_deg"): "|pitch| < 90°",
     ("imu", "grade"): "one of " + ", ".join(repr(p) for p in PRESETS),
     ("thermal", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES), ("thermal", "ambient_c"): "−60…90 °C",
     ("calibration", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES),
@@ -539,7 +540,7 @@ def calibrate(scn):
     # the same unit on the bench: same thermal law, its own turn-on bias and noise (another seed)
     lab = synthetic_record(cal["profile"], cal["ambient_c"], cal["duration_s"], run["imu_rate_hz"],
                            grade=imu_spec(scn), seed=run["seed"] + 7919, lat_deg=site["latitude_deg"],
-                           rpy_deg=rpy, noise=imu["noise"], thermal=True, thermal_params=thermal_params(scn),
+                           rpy_deg=rpy, noise=imu["noise"], thermal=imu["thermal"], thermal_params=thermal_params(scn),
                            imu_kw={"gyro_sf_ppm": tuple(imu["gyro_sf_fixed_ppm"])})
     ref = static_earth_rate_b(site["latitude_deg"], rpy) if cal["reference"] == "earth-rate" else None
     models = {}
@@ -697,9 +698,10 @@ def run_scenario(scn: Scenario, progress=None):
                 warnings.warn(f"variant {v}: {w.message}", NavigationWarning, stacklevel=2)
         res = judge(nav, traj, truth)
         idx = truth.idx
-        # Euler-angle errors (what a user reads off the INS), yaw wrapped
+        # Euler-angle errors (what a user reads off the INS), wrapped: roll and yaw both live on ±180°
+        # (an upside-down unit reads roll −179.99° for a true 180°)
         e = nav.rpy - traj.rpy(idx)
-        e[:, 2] = (e[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        e = (e + np.pi) % (2 * np.pi) - np.pi
         att_deg = np.degrees(e)
         summ = {"attitude_error_deg": named_error_stats(att_deg, ("roll", "pitch", "yaw")),
                 "position_error_m": named_error_stats(res.pos_err, ("north", "east", "down"))}

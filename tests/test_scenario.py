@@ -1,4 +1,5 @@
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -173,3 +174,41 @@ def test_thermal_chamber_needs_the_rate_input():
     assert all(rate_red[a] > 3 * temp_red[a] for a in "xyz")
     assert 5 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf")
     assert _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf") / 5
+
+
+def test_upside_down_unit_reads_small_roll_errors():
+    """A unit mounted upside down (roll 180°) reads roll ≈ ±180°: the summary's Euler errors are wrapped, so
+    they are the ZUPT-observed tilt errors (the b/g floor, inside the filter's 3σ), not 360°."""
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").shortened(duration_s=600.0, calibration_s=1800.0,
+                                                                            imu_rate_hz=20.0)
+    cfg = {k: dict(v) for k, v in scn.cfg.items()}
+    cfg["trajectory"].update(roll_deg=180.0, heading_deg=-170.0)
+    cfg["compensation"]["variants"] = ["rbf+ekf"]
+    res = run_scenario(parse_scenario(cfg))
+    s = res.summary()["rbf+ekf"]["attitude_error_deg"]
+    sig = np.degrees(res.variants["rbf+ekf"].solution.sigma_rpy())[-1]
+    for i, a in enumerate(("roll", "pitch")):
+        assert abs(s[a]["final"]) < 3 * sig[i], (a, s[a], sig)
+        assert s[a]["rms"] * 60 < 0.5
+    with pytest.raises(ScenarioError, match=r"trajectory.roll_deg = 190.0 is not a possible value; expected −180…180°"):
+        cfg["trajectory"]["roll_deg"] = 190.0
+        parse_scenario(cfg)
+
+
+def test_thermal_off_means_the_bench_unit_has_no_thermal_law_either():
+    """``imu.thermal = false`` switches the thermal law off for the unit — on the bench too: the model fitted
+    there then predicts (almost) no drift, and the filter that trusts it stays consistent. (The bench unit
+    used to keep its thermal law: the model then added a 0.5 °/h drift the test unit did not have, and
+    rbf+ekf's bias error was 13–32 σ.)"""
+    scn = load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(duration_s=1800.0, calibration_s=3600.0,
+                                                                           imu_rate_hz=10.0)
+    cfg = {k: dict(v) for k, v in scn.cfg.items()}
+    cfg["imu"]["thermal"] = False
+    cfg["compensation"]["variants"] = ["rbf+ekf"]
+    res = run_scenario(parse_scenario(cfg))
+    z = res.summary()["rbf+ekf"]["consistency"]["nees_gyro_bias"]["rms_error_over_sigma"]
+    assert max(z.values()) < 1.5, z
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the test run may leave the bench's range: clamped, flagged
+        f = res.rbf["model"].predict(res.thermal["sensor_c"], gyro_unit="deg/h")
+    assert np.all(np.ptp(f, axis=0) < 0.05), np.ptp(f, axis=0)  # with the thermal law: 0.5 °/h
