@@ -614,6 +614,17 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         a = ev["velocity"][0]
         v0 = a.v_n[0].copy()
         ekf_cfg = dataclasses.replace(ekf_cfg, vel_sigma_mps=max(ekf_cfg.vel_sigma_mps, float(a.sigma_mps[0].max())))
+    lo_hi = (getattr(model, "x_lo_", None), getattr(model, "x_hi_", None)) if model is not None else (None, None)
+    p0_extra = None
+    if use_filter and tc_gx is not None and lo_hi[0] is not None:
+        # a run that starts outside the model's calibrated range starts with the residual the clamped model
+        # leaves there: up to the unit's whole slope times the distance (a test at 10 °C ambient with a model
+        # fitted from 30 °C started 0.8 °/h off against a 0.034 °/h prior: z bias RMS(e/σ) 1.7)
+        T0 = float(np.nanmedian(record.temp_c[:max(1, int(np.searchsorted(t_s - t0, 10.0)))]))
+        dist = max(float(lo_hi[0][0]) - T0, T0 - float(lo_hi[1][0]), 0.0)
+        if dist > 0:
+            p0_extra = (tc_gx * dist) ** 2
+            info["initial_extrapolation_c"] = dist
     if cfg.init_rpy is not None:
         rpy0 = np.asarray(cfg.init_rpy, dtype=float)
     else:
@@ -634,6 +645,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
 
     # ---- outputs
     ekf = ResidualBiasEKF(ekf_cfg) if use_filter else None
+    if ekf is not None and p0_extra is not None:
+        ekf.kf.P[9:12, 9:12] += np.diag(p0_extra)  # the initial residual only (not the state's stationary σ)
     if use_filter:
         info["ekf_config"] = ekf_cfg
         info["state_names"] = _STATE_NAMES[:15 + 3 * ekf.has_scale_factor] + (

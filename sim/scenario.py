@@ -467,8 +467,9 @@ def _profile(sec):
                           soak_s=sec.get("soak_s", 1800.0))
 
 
-def _ekf_config(scn, spec, residual):
-    """Filter tuning from the IMU specification: the whole bias for 'ekf', the RBF residual for 'rbf+ekf'."""
+def _ekf_config(scn, spec, residual, fraction=0.1):
+    """Filter tuning from the IMU specification: the whole bias for 'ekf', the RBF residual for 'rbf+ekf'
+    (``fraction``: the share of the thermal slope the model leaves, :func:`residual_fraction`)."""
     imu, e = scn["imu"], scn["ekf"]
     noise = imu["noise"]
     # a 15 °C warm-up moves the bias by about k1·15 °C: that is what the filter alone must track
@@ -478,9 +479,10 @@ def _ekf_config(scn, spec, residual):
     bi = spec.gyro_bi_dph if noise else 0.0
     # what the residual state must hold: a constant part (a model fitted on one calibration run carries that
     # run's turn-on bias in its level, so another run starts off by the difference of two turn-on draws,
-    # √2·σ_turn-on) and a slow thermal part (the model's misfit, ~5 % of a warm-up's k1·15 °C)
+    # √2·σ_turn-on) and a slow thermal part (the model's misfit: half the slope it leaves over a warm-up's
+    # k1·15 °C, 5 % at the calibration ambient)
     const = math.hypot(math.sqrt(2) * turn_on if residual else turn_on, 0.1 * added if residual else added)
-    slow = 0.05 * thermal_span if residual else thermal_span
+    slow = 0.5 * fraction * thermal_span if residual else thermal_span
     tau = e["bias_tau_s"]
     if tau is None:
         # Where the constant dominates, the state is a random constant (with the temperature-driven walk of
@@ -563,6 +565,31 @@ def calibrate(scn):
     return models, lab
 
 
+def residual_fraction(scn):
+    """The share of the unit's thermal slope an RBF model leaves on the test run.
+
+    A model fitted at one ambient and used at another is not the same map: the sensor sits on the housing,
+    the coil lags it and the rate and gradient terms follow the ambient, so the bias at a sensor temperature
+    shifts. Measured on the ``paper`` unit (drift reduction 17–22× at ±1 °C ambient, 4–7× at +2 °C, 3× at
+    +5 °C): 10 % up to 1 °C, then 6.25 % per °C (35 % at 5 °C), the whole slope from 15.4 °C on. A chamber
+    profile (bench and test sweep the same range): 10 %. A model recalibrated by field runs is told the same:
+    its axes improve unevenly (told 10 % after one field run at +5 °C, the z bias was 2.5σ off on the test).
+
+    Parameters
+    ----------
+    scn : Scenario
+
+    Returns
+    -------
+    float
+    """
+    th, cal = scn["thermal"], scn["calibration"]
+    if "chamber" in (th["profile"], cal["profile"]):
+        return 0.1
+    d = abs(th["ambient_c"] - cal["ambient_c"])
+    return min(1.0, 0.1 + 0.0625 * max(0.0, d - 1.0))
+
+
 def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     """The navigator's configuration of one variant: the filter tuned from the IMU specification and the
     covering process noise (temperature coefficients, rate term, scale factor and misalignment).
@@ -571,7 +598,7 @@ def variant_config(scn, spec, v, model, init, residual_fraction=0.1, **extra):
     used at its calibration ambient; a field run with a bench model at another ambient is told more)."""
     imu_s, th, aid = scn["imu"], scn["thermal"], scn["aiding"]
     use_ekf = v.endswith("ekf")
-    cfg = _ekf_config(scn, spec, residual=model is not None) if use_ekf else None
+    cfg = _ekf_config(scn, spec, residual=model is not None, fraction=residual_fraction) if use_ekf else None
     extra_q = None
     if use_ekf and model is not None and scn["ekf"]["rate_sigma_dph_per_cpm"] > 0:
         k = scn["ekf"]["rate_sigma_dph_per_cpm"] * DPH_TO_RPS * 60.0
@@ -648,8 +675,8 @@ def _field_recalibration(scn, spec, tparams, bench):
     for j in range(scn["calibration"]["field_runs"]):
         seed = scn["run"]["seed"] + 1000 + j
         traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, seed)
-        # the bench model at another ambient leaves a third of the drift (the README's 3× at +5 °C): say so
-        cfg = variant_config(scn, spec, "rbf+ekf", model, init, residual_fraction=0.35, smooth=True)
+        # the bench model at another ambient leaves more of the drift (a third at +5 °C): say so
+        cfg = variant_config(scn, spec, "rbf+ekf", model, init, residual_fraction=residual_fraction(scn), smooth=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("ignore", NavigationWarning)
@@ -688,7 +715,8 @@ def run_scenario(scn: Scenario, progress=None):
     for v in variants:
         model = models.get("rbf-rate" if v == "rbf-rate+ekf" else "rbf") if v.startswith("rbf") else None
         use_ekf = v.endswith("ekf")
-        ncfg = variant_config(scn, spec, v, model, init)
+        ncfg = variant_config(scn, spec, v, model, init,
+                              residual_fraction=residual_fraction(scn))
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("always", NavigationWarning)

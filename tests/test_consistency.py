@@ -66,6 +66,22 @@ def test_land_vehicle_gnss_full_error_model_is_consistent(variant):
     assert anees_a.mean() > 1.0
 
 
+@pytest.mark.parametrize("ambient", ["thermal.ambient_c=30", "thermal.ambient_c=10;calibration.ambient_c=30"])
+def test_land_vehicle_away_from_the_calibration_ambient_is_never_over_confident(ambient):
+    """The bench model used 10 °C (20 °C) from its calibration ambient: the map from sensor temperature to
+    bias has shifted (``residual_fraction``), and a run at 10 °C starts 20 °C below the model's range, where
+    the clamped model leaves the whole slope times that distance. Told 10 % and the prior of the calibration
+    ambient, the filter was over-confident: bias ANEES under its upper band on 64 % of the epochs at 30 °C,
+    mean 5.9 at 10 °C."""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", "rbf+ekf", 1800.0, 10.0, 3600.0,
+                                                   over=tuple(ambient.split(";")))
+    ok = np.isfinite(anis)
+    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
+    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
+    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+
+
 def test_static_zupt_at_the_imu_rate_is_consistent():
     """ZUPT at 100 Hz (the IMU rate) on the static warm-up: the covariance is right at any aiding rate."""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("static_warmup_zupt.toml", "rbf+ekf", 150.0, 100.0, 1800.0,

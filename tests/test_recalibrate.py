@@ -166,3 +166,27 @@ def test_outside_the_calibrated_range_the_filter_is_told_the_whole_slope():
     inside = slice(0, max(first - 60, 1))
     np.testing.assert_array_equal(told.sigma[inside, 9:12], blind.sigma[inside, 9:12])
     assert np.all(told.sigma[out, 11] > blind.sigma[out, 11])
+
+
+def test_a_run_starting_outside_the_calibrated_range_starts_with_that_residual():
+    """A record that starts d °C below the model's range: the clamped model leaves up to the unit's whole
+    slope k·d there, so the filter's initial residual σ is √(σ₀² + (k·d)²) per axis (without it a test at
+    10 °C ambient with a model from 30 °C started 0.8 °/h off against a 0.034 °/h σ)."""
+    import dataclasses
+
+    scn = _scn("static_warmup_zupt.toml", rate=10)
+    spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
+    m = sc.calibrate(scn)[0]["rbf"]
+    traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 5)
+    cold = dataclasses.replace(record, temp_c=record.temp_c - 12.0)
+    d = float(m.x_lo_[0]) - float(np.median(cold.temp_c[:100]))
+    assert d > 5.0
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        nav = navigate(cold, aids, m, cfg)
+        warm = navigate(record, aids, m, cfg)
+    assert nav.info["initial_extrapolation_c"] == pytest.approx(d, abs=0.05)
+    assert "initial_extrapolation_c" not in warm.info
+    k = np.asarray(cfg.gyro_bias_temp_coeff_extrapolated)
+    np.testing.assert_allclose(nav.sigma[0, 9:12] ** 2 - warm.sigma[0, 9:12] ** 2, (k * d) ** 2, rtol=0.05)
