@@ -43,7 +43,8 @@ _AID_TYPES = (PositionFixes, VelocityFixes, Zupt, BodyVelocity)
 
 
 class NavigationWarning(UserWarning):
-    """Aiding dropped (outside the record), or the filter disagrees with its measurements."""
+    """Aiding dropped (outside the record), the filter disagrees with its measurements, or its attitude σ
+    leaves the small-angle error model (``SMALL_ANGLE_SIGMA``)."""
 
 
 @dataclass(frozen=True)
@@ -371,7 +372,7 @@ class NavSolution:
                                   "first_flagged_s": float(self.t_s[flags][0]) if flags.any() else None,
                                   "max_windowed_nis_per_dof": float(np.nanmax(ratio)) if np.isfinite(ratio).any()
                                   else None}
-        for k in ("alignment", "extrapolated_samples", "thermal_model"):
+        for k in ("alignment", "extrapolated_samples", "thermal_model", "small_angle"):
             if k in self.info:
                 out[k] = self.info[k]
         return out
@@ -441,6 +442,9 @@ def _event_epochs(a, t_s, t0, dt, name):
 
 
 ROTATION_RATE_THRESHOLD = math.radians(0.5)  # rad/s: what counts as turning (a vehicle's turn, a sweep)
+# the error-state filter linearises C_nb ≈ (I − [ψ×]) C̃_nb: at 3σ = 9° the neglected ψ²/2 terms are 8 % of ψ,
+# and the σ of a filter whose attitude σ passes 3° are no longer what its errors do
+SMALL_ANGLE_SIGMA = math.radians(3.0)
 
 
 def _longest_rotation_s(record, threshold=ROTATION_RATE_THRESHOLD):
@@ -878,4 +882,15 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                           f"t = {sol.t_s[flags][0]:.1f} s (windowed NIS/dof "
                           f"{'at most' if low else 'up to'} {np.nanmax(ratio[flags]):.2f}); "
                           f"{why}", NavigationWarning, stacklevel=2)
+        sa = sol.sigma[:, 6:9]
+        big = np.nanmax(sa, axis=1) > SMALL_ANGLE_SIGMA
+        if big.any():
+            k, ax = int(np.argmax(big)), int(np.nanargmax(np.nanmax(sa, axis=0)))
+            info["small_angle"] = {"max_sigma_deg": float(np.degrees(np.nanmax(sa))), "axis": "NED"[ax],
+                                   "first_s": float(sol.t_s[k]), "epochs": int(big.sum())}
+            warnings.warn(f"{name}: the filter's attitude σ reaches {np.degrees(np.nanmax(sa)):.1f}° "
+                          f"(ψ_{'NED'[ax]}; above {math.degrees(SMALL_ANGLE_SIGMA):.0f}° on {int(big.sum())} "
+                          f"epoch(s), first at t = {sol.t_s[k]:.1f} s): beyond its small-angle error model, its σ "
+                          f"and estimates are not to be trusted there (better aiding, a heading fix, or a thermal "
+                          f"model for the gyro)", NavigationWarning, stacklevel=2)
     return sol

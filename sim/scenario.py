@@ -521,6 +521,8 @@ def consistency(nav, res):
 
     sm = nav.summary()
     out = {"aiding": sm["aiding"], "nis_monitor": sm["nis_monitor"]}
+    if "small_angle" in sm:
+        out["small_angle"] = sm["small_angle"]
     lo, hi = chi2.ppf([0.025, 0.975], 3)
     for key, err, P in (("attitude", res.att_err, nav.P_att),
                         ("gyro_bias", res.gyro_bias_est - res.gyro_bias_true, nav.P_gyro_bias)):

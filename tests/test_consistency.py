@@ -9,16 +9,15 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from insthermal.navigate import NavigationWarning
 from insthermal.units import DPH_TO_RPS
 from sim.closedloop import judge
-from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario
+from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrides
 
 RUNS = 20
 
 
 def _campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None, over=()):
-    from sim.scenario import with_overrides
-
     base = load_scenario(SCENARIO_DIR / name).shortened(duration_s=duration_s, calibration_s=calibration_s,
                                                         imu_rate_hz=imu_rate_hz)
     if over:
@@ -161,3 +160,18 @@ def test_land_vehicle_nhc_odometer_ranking_and_the_heading_it_cannot_see():
     sig_yaw = np.degrees(best.solution.sigma_rpy())[late, 2].mean()
     assert sig_yaw > 2 * rms["rbf"][2], (sig_yaw * 60, rms["rbf"][2] * 60)
     assert rms["rbf+ekf"][2] < sig_yaw
+
+
+def test_a_filter_beyond_its_small_angle_model_says_so():
+    """A tactical unit parked for an hour with ZUPT and no thermal model (`ekf`): the whole thermal bias is
+    left to the filter, the east drift turns the gyrocompassed heading by degrees, and the heading σ passes
+    3° — where the error-state linearisation no longer holds (its errors reached 10–13° against a σ of 4°).
+    The navigator warns and the summary says where; with the RBF model (`rbf+ekf`) it stays small."""
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").shortened(imu_rate_hz=10.0)
+    with pytest.warns(NavigationWarning, match=r"variant ekf: .*attitude σ reaches [0-9.]+° \(ψ_D.*small-angle"):
+        s = run_scenario(with_overrides(scn, ["imu.grade=tactical"])).summary()
+    sa = s["ekf"]["consistency"]["small_angle"]
+    assert sa["axis"] == "D" and sa["max_sigma_deg"] > 3.0 and 0 < sa["first_s"] < 3600.0
+    assert "small_angle" not in s["rbf+ekf"]["consistency"]
+    big = np.abs(s["ekf"]["attitude_error_deg"]["yaw"]["max"])
+    assert big > 3.0  # what it warns about: degrees of heading error
