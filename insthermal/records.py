@@ -565,6 +565,13 @@ def _check_times(t, where, what="time_s"):
     return t
 
 
+def _as_float(x):
+    try:
+        return float(x) if not isinstance(x, bool | str) else float("nan")
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 @dataclass(frozen=True)
 class NavRecord:
     """An IMU log for navigation, SI inside, as increments.
@@ -612,9 +619,14 @@ class NavRecord:
             idx = np.flatnonzero(bad)
             raise ValueError(f"{self.name}: {idx.size} row(s) with NaN/inf IMU or temperature values, at file rows "
                              f"{_runs(idx + 2)} (1-based, header = row 1)")
-        dt = nominal_interval(t, self.name) if self.dt is None else float(self.dt)
+        # the stamps are checked whether or not a nominal interval is given: a dropped row bridged with the
+        # nominal interval loses its angle (1 % of the rows of a land run dropped turned the heading by 1.3°)
+        dt_med = nominal_interval(t, self.name)
+        dt = dt_med if self.dt is None else _as_float(self.dt)
         if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"{self.name}: `dt` must be positive, got {self.dt!r}")
+            raise ValueError(f"{self.name}: `dt` must be a positive number of seconds, got {self.dt!r}")
+        if abs(dt - dt_med) > 0.5 * dt_med:
+            raise ValueError(f"{self.name}: `dt` = {dt:.6g} s, but the time stamps are {dt_med:.6g} s apart")
         for k, v in (("t_s", t), ("dtheta", dth), ("dv", dv), ("temp_c", T), ("dt", dt)):
             object.__setattr__(self, k, v)
 

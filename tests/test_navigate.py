@@ -270,6 +270,15 @@ def test_nav_record_checks():
         NavRecord(t, np.zeros((10, 3)), np.zeros((3, 10)))
     with pytest.raises(ValueError, match="NaN/inf"):
         NavRecord(t, np.full((10, 3), np.nan), np.zeros((10, 3)))
+    # a nominal interval given does not let a dropped row through (its angle would be lost silently)
+    with pytest.raises(ValueError, match="irregular IMU interval"):
+        NavRecord(np.r_[t[:5], t[6:]], np.zeros((9, 3)), np.zeros((9, 3)), dt=1.0)
+    with pytest.raises(ValueError, match=r"`dt` = 0.01 s, but the time stamps are 1 s apart"):
+        NavRecord(t, np.zeros((10, 3)), np.zeros((10, 3)), dt=0.01)
+    for bad in ("1.0", -1.0, True, float("nan")):
+        with pytest.raises(ValueError, match="`dt` must be a positive number of seconds"):
+            NavRecord(t, np.zeros((10, 3)), np.zeros((10, 3)), dt=bad)
+    assert NavRecord(t, np.zeros((10, 3)), np.zeros((10, 3)), dt=np.float32(1.0)).dt == 1.0
 
 
 def test_navigate_cli_with_nhc_and_odometer(tmp_path):
