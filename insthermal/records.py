@@ -769,7 +769,8 @@ class PositionFixes:
         t = _check_times(self.t_s, self.name)
         llh = _check_array(self.llh, (t.size, 3), "llh", self.name)
         if not np.all(np.isfinite(llh)):
-            raise ValueError(f"{self.name}: positions must be finite")
+            raise ValueError(f"{self.name}: positions must be finite; NaN/inf at rows "
+                             f"{_runs(np.flatnonzero(~np.isfinite(llh).all(1)))} (0-based)")
         if np.any(np.abs(llh[:, 0]) >= np.pi / 2):
             raise ValueError(f"{self.name}: latitude must be within ±90° (in radians inside)")
         object.__setattr__(self, "t_s", t)
@@ -799,7 +800,8 @@ class VelocityFixes:
         t = _check_times(self.t_s, self.name)
         v = _check_array(self.v_n, (t.size, 3), "v_n", self.name)
         if not np.all(np.isfinite(v)):
-            raise ValueError(f"{self.name}: velocities must be finite")
+            raise ValueError(f"{self.name}: velocities must be finite; NaN/inf at rows "
+                             f"{_runs(np.flatnonzero(~np.isfinite(v).all(1)))} (0-based)")
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "v_n", v)
         object.__setattr__(self, "sigma_mps", _sigma_rows(self.sigma_mps, t.size, None, "sigma_mps", self.name))
@@ -925,7 +927,26 @@ def read_position_csv(path, sigma_m=None):
     name = str(path)
     _, d, _ = read_table_csv(path, POSITION_COLUMNS, optional=("sigma_m",), name=name)
     llh = np.column_stack([np.radians(d["latitude_deg"]), np.radians(d["longitude_deg"]), d["height_m"]])
-    return PositionFixes(d["time_s"], llh, d.get("sigma_m", sigma_m), name)
+    keep = _rows_with_a_fix(llh, d["time_s"], name, "position")
+    sig = d.get("sigma_m", sigma_m)
+    sig = sig[keep] if isinstance(sig, np.ndarray) and sig.ndim else sig
+    return PositionFixes(d["time_s"][keep], llh[keep], sig, name)
+
+
+def _rows_with_a_fix(x, t, name, what):
+    """Rows of an aiding file with a fix: a receiver writes NaN (or an empty field) where it had none; those
+    rows are skipped with a warning that names them. A time stamp that is not a number is an error."""
+    bad_t = ~np.isfinite(t)
+    if bad_t.any():
+        raise ValueError(f"{name}: time_s is not a number at rows {_runs(np.flatnonzero(bad_t) + 2)} "
+                         "(1-based, header = row 1)")
+    none = ~np.isfinite(x).all(axis=1)
+    if none.all():
+        raise ValueError(f"{name}: no row has a {what} fix (every row has NaN/empty values)")
+    if none.any():
+        warnings.warn(f"{name}: {int(none.sum())} row(s) without a {what} fix (NaN/empty) at rows "
+                      f"{_runs(np.flatnonzero(none) + 2)} (1-based, header = row 1): skipped", stacklevel=3)
+    return ~none
 
 
 def read_velocity_csv(path, sigma_mps=None):
@@ -933,7 +954,10 @@ def read_velocity_csv(path, sigma_mps=None):
     name = str(path)
     _, d, _ = read_table_csv(path, VELOCITY_COLUMNS, optional=("sigma_mps",), name=name)
     v = np.column_stack([d[c] for c in VELOCITY_COLUMNS[1:]])
-    return VelocityFixes(d["time_s"], v, d.get("sigma_mps", sigma_mps), name)
+    keep = _rows_with_a_fix(v, d["time_s"], name, "velocity")
+    sig = d.get("sigma_mps", sigma_mps)
+    sig = sig[keep] if isinstance(sig, np.ndarray) and sig.ndim else sig
+    return VelocityFixes(d["time_s"][keep], v[keep], sig, name)
 
 
 def read_zupt_csv(path, rate_hz, sigma_mps):

@@ -321,3 +321,27 @@ def test_southern_latitudes_and_negative_angles_parse(tmp_path):
     good = _nav_csv(tmp_path / "imu.csv")
     assert main(["navigate", str(good), "--init-llh", "-35,116,0", "--init-rpy", "0,0,-20", "-o",
                  str(tmp_path / "o")]) == 0
+
+
+def test_aiding_files_rows_without_a_fix_are_skipped_and_named(tmp_path):
+    """A receiver writes NaN or nothing where it had no fix: those rows are skipped with a warning naming them
+    (file rows, header = row 1); a time that is not a number, or a file without any fix, is an error."""
+    from insthermal.records import read_position_csv, read_velocity_csv
+
+    p = tmp_path / "pos.csv"
+    p.write_text("time_s,latitude_deg,longitude_deg,height_m,sigma_m\n1,40,116,50,0.5\n2,,,,0.5\n3,40,116,nan,0.5\n"
+                 "4,40.0000001,116,50,0.7\n")
+    with pytest.warns(UserWarning, match=r"pos.csv: 2 row\(s\) without a position fix \(NaN/empty\) at rows 3–4"):
+        fx = read_position_csv(p)
+    np.testing.assert_array_equal(fx.t_s, [1.0, 4.0])
+    np.testing.assert_array_equal(fx.sigma_m[:, 0], [0.5, 0.7])
+    v = tmp_path / "vel.csv"
+    v.write_text("time_s,v_north_mps,v_east_mps,v_down_mps\n1,0,0,0\n2,nan,0,0\n3,1,0,0\n")
+    with pytest.warns(UserWarning, match="1 row\\(s\\) without a velocity fix .* at rows 3 "):
+        assert read_velocity_csv(v, 0.05).t_s.tolist() == [1.0, 3.0]
+    v.write_text("time_s,v_north_mps,v_east_mps,v_down_mps\n1,nan,0,0\n2,nan,0,0\n")
+    with pytest.raises(ValueError, match="no row has a velocity fix"):
+        read_velocity_csv(v, 0.05)
+    p.write_text("time_s,latitude_deg,longitude_deg,height_m\n1,40,116,50\n,40,116,50\n")
+    with pytest.raises(ValueError, match="time_s is not a number at rows 3"):
+        read_position_csv(p, 0.5)
