@@ -561,7 +561,7 @@ def _check_times(t, where, what="time_s"):
         k = int(np.flatnonzero(d <= 0)[0])
         kind = "duplicate" if d[k] == 0 else "unsorted"
         raise ValueError(f"{where}: `{what}` must be strictly increasing; {kind} time at row {k + 3} "
-                         f"(1-based, header = row 1): {t[k + 1]!r} s after {t[k]!r} s")
+                         f"(1-based, header = row 1): {float(t[k + 1])!r} s after {float(t[k])!r} s")
     return t
 
 
@@ -855,7 +855,7 @@ class Zupt:
         if np.any(iv[1:, 0] < iv[:-1, 1]):
             k = int(np.flatnonzero(iv[1:, 0] < iv[:-1, 1])[0])
             raise ValueError(f"{name}: intervals must be sorted and not overlap; row {k + 3} starts at "
-                             f"{iv[k + 1, 0]!r} s before the previous one ends ({iv[k, 1]!r} s)")
+                             f"{float(iv[k + 1, 0])!r} s before the previous one ends ({float(iv[k, 1])!r} s)")
         step = 1.0 / rate_hz
         ts = [a + step * np.arange(int(np.floor((b - a) / step + 1e-9)) + 1) for a, b in iv]
         t = np.concatenate(ts) if ts else np.zeros(0)

@@ -343,7 +343,7 @@ def nominal_interval(t_s, name="record", tolerance=0.5):
     if not np.all(np.isfinite(d)) or np.any(d <= 0):
         k = int(np.flatnonzero(~(d > 0))[0])
         raise ValueError(f"{name}: `time_s` must be strictly increasing; row {k + 3} (1-based, header = row 1) "
-                         f"has t = {t[k + 1]!r} s after {t[k]!r} s")
+                         f"has t = {float(t[k + 1])!r} s after {float(t[k])!r} s")
     dt = float(np.median(d))
     bad = np.flatnonzero(np.abs(d - dt) > tolerance * dt)
     if bad.size:

@@ -228,7 +228,7 @@ def test_navigate_bad_input(tmp_path, capsys):
     write_columns_csv(dup, {"time_s": [1.0, 1.0, 2.0], "latitude_deg": [40.0] * 3, "longitude_deg": [116.0] * 3,
                             "height_m": [0.0] * 3})
     _fails(["navigate", str(good), "--position", str(dup), "--init-rpy", "0,0,0", "-o", str(out)], capsys,
-           "duplicate time at row 3")
+           "duplicate time at row 3 (1-based, header = row 1): 1.0 s after 1.0 s")
     uns = tmp_path / "uns.csv"
     write_columns_csv(uns, {"time_s": [1.0, 3.0, 2.0], "latitude_deg": [40.0] * 3, "longitude_deg": [116.0] * 3,
                             "height_m": [0.0] * 3})
