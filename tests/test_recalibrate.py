@@ -92,7 +92,8 @@ def test_smoother_is_consistent_and_tighter_than_the_filter():
     nees_s, sig_f, sig_s = [], [], []
     for seed in range(runs):
         traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 500 + seed)
-        cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, smooth=True)
+        cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, residual_fraction=sc.residual_fraction(scn),
+                                smooth=True)
         nav = navigate(record, aids, models["rbf"], cfg)
         j = judge(nav, traj, truth)
         e = nav.smoothed["gyro_bias"] - j.gyro_bias_true
