@@ -53,8 +53,16 @@ def test_rbf_ekf_attitude_improves_with_the_recalibrated_model(land):
     assert new["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] < base["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"]
 
 
-def test_static_field_run_does_no_harm():
-    res = run_scenario(_scn("static_warmup_zupt.toml", "calibration.field_runs=1"))
+@pytest.mark.parametrize("heading_sigma_deg", [0.05, 2.0])
+def test_static_field_run_does_no_harm(heading_sigma_deg):
+    """Parked with ZUPT through a warm-up (heading 0°: body y is east). The vertical axis is not observed and
+    keeps the bench model exactly. The east axis is: gyrocompassing sees ε_E + Ω_N·ψ_D, so the heading
+    hides the east bias's *level*, but its change with temperature shows in the tilt the ZUPTs see (ψ_D
+    could only follow it if the z bias drove it) — the temperature *shape* that recalibration takes (the
+    level stays the bench's). With the heading known only to 2° (a gyrocompassed
+    start) the east σ is three times wider and y is still learnt."""
+    res = run_scenario(_scn("static_warmup_zupt.toml", "calibration.field_runs=1",
+                            f"ekf.initial_heading_sigma_deg={heading_sigma_deg}"))
     s = res.summary()["rbf"]
     red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
     assert np.all(red >= 0.95 * bench), (red, bench)
@@ -64,6 +72,7 @@ def test_static_field_run_does_no_harm():
     T = np.linspace(20, 40, 50)
     for i in kept:  # a kept axis is the bench model itself: the same numbers
         np.testing.assert_array_equal(m.predict(T)[:, i], b.predict(T)[:, i])
+    assert m.report["axes"]["y"]["recalibrated"] and red[1] >= 2 * bench[1], (red, bench)
 
 
 def test_an_inconsistent_field_run_is_refused():
