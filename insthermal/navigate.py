@@ -626,7 +626,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         # fitted from 30 °C started 0.8 °/h off against a 0.034 °/h prior: z bias RMS(e/σ) 1.7)
         T0 = float(np.nanmedian(record.temp_c[:max(1, int(np.searchsorted(t_s - t0, 10.0)))]))
         dist = max(float(lo_hi[0][0]) - T0, T0 - float(lo_hi[1][0]), 0.0)
-        if dist > 0:
+        if np.isfinite(dist) and dist > 0:  # (a model with every axis switched off has no range: nan)
             p0_extra = (tc_gx * dist) ** 2
             info["initial_extrapolation_c"] = dist
     if cfg.init_rpy is not None:

@@ -769,8 +769,8 @@ class PositionFixes:
         t = _check_times(self.t_s, self.name)
         llh = _check_array(self.llh, (t.size, 3), "llh", self.name)
         if not np.all(np.isfinite(llh)):
-            raise ValueError(f"{self.name}: positions must be finite; NaN/inf at rows "
-                             f"{_runs(np.flatnonzero(~np.isfinite(llh).all(1)))} (0-based)")
+            raise ValueError(f"{self.name}: positions must be finite; NaN/inf at indices "
+                             f"{_runs(np.flatnonzero(~np.isfinite(llh).all(1)))}")
         if np.any(np.abs(llh[:, 0]) >= np.pi / 2):
             raise ValueError(f"{self.name}: latitude must be within ±90° (in radians inside)")
         object.__setattr__(self, "t_s", t)
@@ -800,8 +800,8 @@ class VelocityFixes:
         t = _check_times(self.t_s, self.name)
         v = _check_array(self.v_n, (t.size, 3), "v_n", self.name)
         if not np.all(np.isfinite(v)):
-            raise ValueError(f"{self.name}: velocities must be finite; NaN/inf at rows "
-                             f"{_runs(np.flatnonzero(~np.isfinite(v).all(1)))} (0-based)")
+            raise ValueError(f"{self.name}: velocities must be finite; NaN/inf at indices "
+                             f"{_runs(np.flatnonzero(~np.isfinite(v).all(1)))}")
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "v_n", v)
         object.__setattr__(self, "sigma_mps", _sigma_rows(self.sigma_mps, t.size, None, "sigma_mps", self.name))
