@@ -308,10 +308,13 @@ def parse_scenario(d, name="scenario"):
     if rbf and cal["duration_s"] < 600.0:
         raise ScenarioError(f"{name}: calibration.duration_s = {cal['duration_s']:g} s is too short to calibrate "
                             f"the variants {rbf} (at least 600 s of warm-up or chamber data)")
-    if rbf and run["duration_s"] < 120.0:
-        raise ScenarioError(f"{name}: run.duration_s = {run['duration_s']:g} s is too short to judge a thermal "
-                            "model (its drift is measured in 60 s averages: at least 120 s)")
     ar = out["aiding"]["rate_hz"]
+    # the output series starts one epoch (1/aiding rate) in: a row is the interval ending at its stamp
+    need = 120.0 + 1.0 / ar
+    if rbf and run["duration_s"] < need:
+        raise ScenarioError(f"{name}: run.duration_s = {run['duration_s']:g} s is too short to judge a thermal "
+                            "model (its drift is measured in two or more 60 s averages of the output series, "
+                            f"which starts {1.0 / ar:g} s in: at least {need:g} s)")
     if abs(run["imu_rate_hz"] / ar - round(run["imu_rate_hz"] / ar)) > 1e-9:
         raise ScenarioError(f"{name}: run.imu_rate_hz ({run['imu_rate_hz']:g}) must be a multiple of aiding.rate_hz "
                             f"({ar:g})")

@@ -201,6 +201,9 @@ def test_resource_limits_refuse_before_the_work(good, tmp_path, capsys):
     cfg["run"]["duration_s"] = 2.0
     with pytest.raises(ScenarioError, match="too short to judge"):
         parse_scenario(cfg, "s")
+    cfg["run"]["duration_s"] = 120.0  # its 1 Hz series spans 1–120 s: one 60 s window short (it failed at the end)
+    with pytest.raises(ScenarioError, match="at least 121 s"):
+        parse_scenario(cfg, "s")
 
 
 def test_glitches_are_reported_and_kept_out_of_the_fit(good, tmp_path, capsys):
