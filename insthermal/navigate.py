@@ -101,7 +101,10 @@ class NavConfig:
         under-covered the 18–36 s turns of the land-vehicle cycle: tilt ANEES over its band on 28 % of epochs).
     gyro_bias_temp_coeff_extrapolated : tuple of 3, optional
         The same where the thermal model extrapolates (outside its calibrated range it is blind: a clamped
-        model leaves the unit's whole thermal slope), rad/s/°C; default ``gyro_bias_temp_coeff``.
+        model leaves the unit's whole thermal slope), rad/s/°C; default ``gyro_bias_temp_coeff``. Given,
+        its walk's τ is at least the record's longest one-way temperature run (a ramp lasts as long as the
+        temperature keeps moving; ``info['extrapolated_tau_s']``), and a run that starts d °C outside the
+        range starts with (k·d)² more on the residual's variance.
     smooth : bool
         Keep the filter's transitions and covariances and run a Rauch–Tung–Striebel pass backward over
         them: :attr:`NavSolution.smoothed` (bias estimates and σ using the whole run).
@@ -462,6 +465,27 @@ def _longest_rotation_s(record, threshold=ROTATION_RATE_THRESHOLD):
     return float(max(1.0, np.max(a1 * a1 / a2)))
 
 
+TEMPERATURE_RATE_THRESHOLD = 0.01 / 60.0  # °C/s (0.01 °C/min): slower is not a ramp
+
+
+def _longest_temperature_run_s(t_s, rate, threshold=TEMPERATURE_RATE_THRESHOLD):
+    """Longest one-way temperature run, s: the rate's sign (where faster than ``threshold``) carried across
+    slower samples; over each run of one sign (∫|Ṫ| dt)² / ∫Ṫ² dt — its duration at a constant rate, shorter
+    for a decaying warm-up. 1 s if the temperature does not move."""
+    w = np.diff(np.r_[t_s[0] - (t_s[1] - t_s[0]), t_s])
+    sg = np.where(np.abs(rate) > threshold, np.sign(rate), 0.0)
+    if not sg.any():
+        return 1.0
+    idx = np.maximum.accumulate(np.where(sg != 0, np.arange(sg.size), 0))
+    filled = sg[idx]  # each slow sample takes the sign of the last fast one (0 before the first)
+    edges = np.flatnonzero(np.diff(np.r_[0.0, filled, 0.0]))
+    c1, c2 = np.r_[0.0, np.cumsum(np.abs(rate) * w)], np.r_[0.0, np.cumsum(rate * rate * w)]
+    s, e = edges[:-1], edges[1:]
+    keep = filled[s] != 0
+    a1, a2 = (c1[e] - c1[s])[keep], (c2[e] - c2[s])[keep]
+    return float(max(1.0, np.max(a1 * a1 / np.maximum(a2, 1e-300))))
+
+
 def _epoch_means(rows, counts):
     """Means of consecutive runs of rows: ``rows`` (R, d) split into epochs of ``counts`` (E,) rows → (E, d)."""
     idx = np.repeat(np.arange(counts.size), counts)
@@ -565,6 +589,13 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                   or tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None)
     if needs_rate and record.temp_c is not None:
         rate = temperature_rate(t_s, record.temp_c)
+    tau_x = cfg.temp_coeff_tau_s
+    if rate is not None and model is not None and cfg.gyro_bias_temp_coeff_extrapolated is not None:
+        # beyond its range a clamped model leaves the whole slope for as long as the temperature keeps moving
+        # one way: the walk must cover that ramp to its end (a 10-min bench model on an hour's warm-up, τ =
+        # 1200 s: z bias RMS(e/σ) 1.8 by the end of the run)
+        tau_x = max(tau_x, _longest_temperature_run_s(t_s, rate))
+        info["extrapolated_tau_s"] = tau_x
     tau_rot = cfg.rotation_tau_s
     if tau_rot == "auto":
         tau_rot = _longest_rotation_s(record) if cfg.gyro_sf_misalignment else 10.0
@@ -776,7 +807,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 rr = abs(float(rate[starts[k]]))
                 tk = tc_gx if f_rows is not None and fl[j0:j1].any() else tc_g
                 if tk is not None:
-                    eg = (tk * rr) ** 2 * cfg.temp_coeff_tau_s
+                    eg = (tk * rr) ** 2 * (tau_x if tk is tc_gx and tc_gx is not tc_g else cfg.temp_coeff_tau_s)
                     extra = eg if extra is None else extra + eg
                 if tc_a is not None:
                     extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s

@@ -81,6 +81,30 @@ def test_land_vehicle_away_from_the_calibration_ambient_is_never_over_confident(
     assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
 
 
+def test_a_short_bench_run_extrapolated_for_most_of_the_hour():
+    """A 10-min bench run: beyond 26 °C the clamped model leaves the whole slope, for as long as the warm-up
+    keeps rising. The walk then covers the ramp to the end of its one-way run (τ from the record, 2170 s
+    here) — with the 1200 s of a warm-up's rate term, attitude ANEES under its upper band on 86 %, bias 73 %,
+    z bias RMS(e/σ) 1.56; now 95 %, 86 % and 1.09. (The bias misses 90 %: in the last ten minutes the z error
+    stays at 0.2 °/h, common to all seeds, while its σ falls to 0.1 — not solved.)"""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", "rbf+ekf", 3600.0, 10.0, 600.0)
+    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+
+
+def test_longest_temperature_run_closed_forms():
+    from insthermal.navigate import _longest_temperature_run_s as run
+
+    t = np.arange(0.0, 3600.0, 0.1)
+    assert run(t, np.full(t.size, 0.01)) == pytest.approx(3600.0, rel=1e-6)  # a ramp: its duration
+    tau = 1200.0  # a warm-up's decaying rate: (∫|Ṫ|)²/∫Ṫ² = 2τ(1 − e^{−T/τ})²/(1 − e^{−2T/τ})
+    assert run(t, 0.01 * np.exp(-t / tau)) == pytest.approx(2 * tau * (1 - np.exp(-3)) ** 2 / (1 - np.exp(-6)),
+                                                            rel=1e-3)
+    assert run(t, np.where(t < 1800.0, 1 / 60, -1 / 60)) == pytest.approx(1800.0, rel=1e-6)  # up, then down
+    assert run(t, np.where(t < 600.0, 0.0, 0.01)) == pytest.approx(3000.0, rel=1e-6)  # still, then a ramp
+    assert run(t, np.zeros(t.size)) == 1.0
+
+
 def test_static_zupt_at_the_imu_rate_is_consistent():
     """ZUPT at 100 Hz (the IMU rate) on the static warm-up: the covariance is right at any aiding rate."""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("static_warmup_zupt.toml", "rbf+ekf", 150.0, 100.0, 1800.0,
