@@ -10,8 +10,12 @@ smoothed backward in time (:func:`insthermal.navigate.rts_smooth`), are calibrat
 - the field samples, binned by temperature (the smoothed estimates are correlated in time: a bin keeps the
   σ of its samples rather than shrinking by √n), weighted by 1/σ²,
 
-with one level per run (turn-on biases do not repeat). An axis the run did not observe (its field σ not
-smaller than the prior's spread — a parked vehicle's east axis) keeps the bench model exactly. The result is
+with one level per run (turn-on biases do not repeat), so the fit takes the shape. The level of an updated
+axis is then the mean of the field runs' levels (each one's σ-weighted agreement with its own samples): every
+run — bench, field or test — has its own turn-on bias, but the bench's level also carries the ambient shift the
+field runs were made to see. A recalibrated prior's level counts as the field runs it came from. An axis the
+run did not observe (its field σ not smaller than the prior's spread, or the smoother not narrowing the
+filter's σ — a parked vehicle's vertical axis) keeps the prior model exactly. The result is
 a per-axis model (:class:`insthermal.selection.SelectedModel`) whose report records the provenance: the
 bench fit and every field run (span, temperature range, samples, axes updated). Recalibrating a
 recalibrated model accumulates: its own prediction is the next prior.
@@ -186,17 +190,23 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
     params.update(average_s=1.0, robust=None, median_window=0)
     new = ThermalBiasModel(**params).fit(recs, sample_weight=[w / np.max(weights[0]) for w in weights]) \
         if observed.any() else None
+    prev = report.get("recalibration", {})
     if new is not None:
-        # the level stays the prior's (a bench fit against the known earth rate is absolute; a field run's
-        # level is its own turn-on bias): shift each axis so that it agrees with the prior on average over the
-        # prior's range, and let the field data change the shape
+        # the level: each field run's σ-weighted mean offset from the new curve, averaged over the runs, with
+        # a recalibrated prior's level counting as the field runs it came from (a bench prior's level counts
+        # for none: it carries its own turn-on bias as any run does, and the ambient shift besides — a bench
+        # level kept at +5 °C left the z residual of the test run at −0.034 °/h on average and made the
+        # free-inertial yaw worse than the bench model's, 1.89′ → 2.62′)
+        k_prev = len(prev.get("field_runs", []))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
-            d = (prior - new.predict(Tg)).mean(axis=0)
+            d_prior = (prior - new.predict(Tg)).mean(axis=0)
+            d_runs = [np.sum((r.gyro - new.predict(r.temp_c)) * w, axis=0) / np.sum(w, axis=0)
+                      for r, w in zip(recs[1:], weights[1:], strict=True)]
+        d = (k_prev * d_prior + np.sum(d_runs, axis=0)) / (k_prev + len(d_runs))
         for i in range(3):
             new.nets_[i].bias_ += d[i] / new.y_half_[i]
     out = [new if observed[i] else models[i] for i in range(3)]
-    prev = report.get("recalibration", {})
     hist = list(prev.get("field_runs", []))
     for fs, (a, b), s in zip(runs, span, field_sig, strict=True):
         hist.append({"name": fs.name, "span_s": [float(fs.t_s[0]), float(fs.t_s[-1])],

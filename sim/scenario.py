@@ -443,7 +443,8 @@ class ScenarioResult:
                                              drift_reduction=_xyz(self.rbf["drift_reduction"]))
             if "bench_drift_reduction" in self.rbf:
                 out["rbf"]["bench_drift_reduction"] = _xyz(self.rbf["bench_drift_reduction"])
-                out["rbf"]["recalibration"] = self.rbf["model"].report.get("recalibration")
+                out["rbf"]["recalibration"] = getattr(self.rbf["model"], "report", {}).get("recalibration")
+                out["rbf"]["field_runs_refused"] = list(self.rbf.get("field_runs_refused", []))
             if "rate_train_nmse" in self.rbf:
                 out["rbf"]["rate_input"] = {"train_nmse": _xyz(self.rbf["rate_train_nmse"]),
                                             "drift_reduction": _xyz(self.rbf["rate_drift_reduction"])}
@@ -673,10 +674,16 @@ def _world(scn, spec, tparams, seed):
 
 def _field_recalibration(scn, spec, tparams, bench):
     """``calibration.field_runs`` simulated field runs (same trajectory and aiding, test ambient, other seeds):
-    each one's smoothed rbf+ekf bias estimates recalibrate the model in turn."""
-    from insthermal.recalibrate import field_samples, recalibrate
+    each one's smoothed rbf+ekf bias estimates recalibrate the model in turn. A run whose filter fails its
+    consistency check is refused, as ``navigate --recalibrate`` refuses it, with a warning; the others go on.
 
-    model = bench
+    Returns
+    -------
+    model, refused : the recalibrated model (the bench model if every run was refused), list of str
+    """
+    from insthermal.recalibrate import RecalibrationError, field_samples, recalibrate
+
+    model, refused = bench, []
     for j in range(scn["calibration"]["field_runs"]):
         seed = scn["run"]["seed"] + 1000 + j
         traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, seed)
@@ -686,8 +693,14 @@ def _field_recalibration(scn, spec, tparams, bench):
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("ignore", NavigationWarning)
             nav = navigate(record, aids, model, cfg)
-        model = recalibrate(model, field_samples(nav, name=f"field run {j + 1} (seed {seed})"))
-    return model
+        try:
+            model = recalibrate(model, field_samples(nav, name=f"field run {j + 1} (seed {seed})"))
+        except RecalibrationError as e:
+            # (the NIS monitor's windows false-alarm on about 1 % of consistent runs: seed 1013 of the land
+            # scenario at 25 °C is one — it used to end the whole scenario)
+            refused.append(str(e))
+            warnings.warn(f"{scn.name}: {e}; the model is not updated by it", NavigationWarning, stacklevel=3)
+    return model, refused
 
 
 def run_scenario(scn: Scenario, progress=None):
@@ -714,7 +727,7 @@ def run_scenario(scn: Scenario, progress=None):
     bench = None
     if models.get("rbf") is not None and scn["calibration"]["field_runs"]:
         bench = models["rbf"]
-        models["rbf"] = _field_recalibration(scn, spec, tparams, bench)
+        models["rbf"], refused = _field_recalibration(scn, spec, tparams, bench)
         tick("field recalibration")
     results = {}
     for v in variants:
@@ -762,7 +775,7 @@ def run_scenario(scn: Scenario, progress=None):
                     if bench is not None:
                         fb = bench.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
                         rbf.update(bench_drift_reduction=drift_reduction(any_res.t_s, b_true, b_true - fb, 60.0),
-                                   bench_model=bench)
+                                   bench_model=bench, field_runs_refused=refused)
                 else:
                     rbf.update(rate_train_nmse=m.train_nmse_, rate_drift_reduction=red, rate_model=m)
     thermal = {"t_s": sol.t_s, "coil_c": sol.coil_c, "housing_c": sol.housing_c,

@@ -46,11 +46,40 @@ def test_one_field_run_lifts_the_drift_reduction(land):
 
 
 def test_rbf_ekf_attitude_improves_with_the_recalibrated_model(land):
+    """rbf+ekf on every axis; and free-inertial rbf in yaw, which integrates the z residual's *level*: the
+    recalibrated level is the field run's (with the bench level kept, the test run's z residual averaged
+    −0.034 °/h and the yaw went 1.89′ → 2.62′; now 0.80′)."""
     base = run_scenario(_scn("land_vehicle_gnss.toml")).summary()
     new = land.summary()
     for a in ("roll", "pitch", "yaw"):
         assert new["rbf+ekf"]["attitude_error_deg"][a]["rms"] <= 1.02 * base["rbf+ekf"]["attitude_error_deg"][a]["rms"]
     assert new["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"] < base["rbf+ekf"]["attitude_error_deg"]["yaw"]["rms"]
+    assert new["rbf"]["attitude_error_deg"]["yaw"]["rms"] < 0.5 * base["rbf"]["attitude_error_deg"]["yaw"]["rms"]
+
+
+def test_a_refused_field_run_is_skipped_not_fatal(monkeypatch):
+    """A field run whose filter fails its consistency check (the NIS monitor false-alarms on ~1 % of
+    consistent runs: seed 1013 of this scenario is one) is refused with a warning and named in the summary;
+    the other runs still recalibrate (it used to end the whole scenario)."""
+    import insthermal.recalibrate as rc
+    from insthermal.navigate import NavigationWarning
+
+    real, calls = rc.field_samples, []
+
+    def first_fails(nav, **kw):
+        calls.append(kw.get("name"))
+        if len(calls) == 1:
+            raise RecalibrationError(f"{kw.get('name')}: the filter failed its consistency check (test)")
+        return real(nav, **kw)
+
+    monkeypatch.setattr(rc, "field_samples", first_fails)
+    scn = _scn("static_warmup_zupt.toml", "calibration.field_runs=2", "run.duration_s=1800.0", rate=10)
+    with pytest.warns(NavigationWarning, match=r"field run 1 \(seed \d+\): .*; the model is not updated by it"):
+        res = run_scenario(scn)
+    s = res.summary()["rbf"]
+    assert len(s["field_runs_refused"]) == 1 and "field run 1" in s["field_runs_refused"][0]
+    runs = s["recalibration"]["field_runs"]
+    assert len(runs) == 1 and runs[0]["name"].startswith("field run 2")
 
 
 @pytest.mark.parametrize("heading_sigma_deg", [0.05, 2.0])
