@@ -95,8 +95,10 @@ def _set(d, path, v):
 
 def aggregate(summaries):
     """Mean in the contract layout, plus ``campaign`` → ``std``/``min``/``max`` and the seeds."""
-    keys = [p for p, _ in _leaves(summaries[0]) if p != ("seed",)]
-    vals = {p: np.array([dict(_leaves(s))[p] for s in summaries]) for p in keys}
+    leaves = [dict(_leaves(s)) for s in summaries]
+    # the numbers every run has (a run whose field run was refused has no recalibration block)
+    keys = [p for p in leaves[0] if p != ("seed",) and all(p in lv for lv in leaves[1:])]
+    vals = {p: np.array([lv[p] for lv in leaves]) for p in keys}
     out = {k: v for k, v in summaries[0].items() if not isinstance(v, dict | float | int) or isinstance(v, bool)}
     spread = {"runs": len(summaries), "seeds": [s["seed"] for s in summaries], "std": {}, "min": {}, "max": {}}
     for p, a in vals.items():

@@ -212,3 +212,13 @@ def test_thermal_off_means_the_bench_unit_has_no_thermal_law_either():
         warnings.simplefilter("ignore")  # the test run may leave the bench's range: clamped, flagged
         f = res.rbf["model"].predict(res.thermal["sensor_c"], gyro_unit="deg/h")
     assert np.all(np.ptp(f, axis=0) < 0.05), np.ptp(f, axis=0)  # with the thermal law: 0.5 °/h
+
+
+def test_campaign_aggregates_the_numbers_every_run_has():
+    """A run whose field run was refused has no recalibration block: the campaign means what all runs have
+    (it raised KeyError)."""
+    a = {"seed": 1, "rbf": {"drift_reduction": {"x": 4.0}, "recalibration": {"bench": {"duration_s": 7200.0}}}}
+    b = {"seed": 2, "rbf": {"drift_reduction": {"x": 2.0}, "recalibration": None}}
+    out = aggregate([a, b])
+    assert out["rbf"] == {"drift_reduction": {"x": 3.0}}
+    assert out["campaign"]["min"]["rbf"]["drift_reduction"]["x"] == 2.0 and out["campaign"]["seeds"] == [1, 2]
