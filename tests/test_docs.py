@@ -17,10 +17,14 @@ def site(tmp_path_factory):
     env = dict(os.environ, INSTHERMAL_FAST="1")
     r = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
                         str(ROOT / "docs"), str(out)], capture_output=True, text=True, env=env)
-    # the kernel's own start-up notice is not a Sphinx warning
-    err = "\n".join(x for x in r.stderr.splitlines() if "IPKernelApp" not in x)
-    assert r.returncode == 0, err
-    assert "WARNING" not in err and "ERROR" not in err, err
+    assert r.returncode == 0, r.stderr  # -W: any Sphinx warning fails the build
+    # and nothing that reads like a Sphinx message ("file:line: WARNING: …") slipped through; the notebook
+    # kernel's own logging is not one (its start-up notice, and a tornado/zmq traceback it sometimes logs
+    # while shutting down — "ERROR:tornado.general:Uncaught exception in ZMQStream callback" — after the
+    # notebook has run: seen once in CI)
+    msgs = [x for x in r.stderr.splitlines() if re.search(r"(^|: )(WARNING|ERROR|CRITICAL): ", x)
+            and "IPKernelApp" not in x]
+    assert not msgs, "\n".join(msgs)
     return out
 
 
