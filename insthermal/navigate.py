@@ -450,19 +450,27 @@ ROTATION_RATE_THRESHOLD = math.radians(0.5)  # rad/s: what counts as turning (a 
 SMALL_ANGLE_SIGMA = math.radians(3.0)
 
 
+def _longest_run_s(mag, w, label):
+    """Longest run of samples with one non-zero ``label``, s: over each, (∫mag dt)² / ∫mag² dt — its duration
+    if ``mag`` is constant, shorter if it peaks or decays. 1 s if no sample is labelled.
+
+    mag, w, label : ndarray, shape (N,) — the magnitude (≥ 0), each sample's interval (s), its run label."""
+    if not label.any():
+        return 1.0
+    edges = np.flatnonzero(np.diff(np.r_[0.0, label, 0.0]))
+    c1, c2 = np.r_[0.0, np.cumsum(mag * w)], np.r_[0.0, np.cumsum(mag * mag * w)]
+    s, e = edges[:-1], edges[1:]
+    keep = label[s] != 0
+    a1, a2 = (c1[e] - c1[s])[keep], (c2[e] - c2[s])[keep]
+    return float(max(1.0, np.max(a1 * a1 / np.maximum(a2, 1e-300))))
+
+
 def _longest_rotation_s(record, threshold=ROTATION_RATE_THRESHOLD):
-    """Longest rotation in a record, s: over each run of samples with |ω| > ``threshold``, (∫|ω| dt)² / ∫|ω|² dt
-    (the run's duration if the rate is constant, shorter if it peaks). 1 s if nothing turns."""
+    """Longest rotation in a record, s: the longest run of samples with |ω| > ``threshold`` by
+    :func:`_longest_run_s`."""
     w = record.intervals()
     rate = np.sqrt(np.einsum("ij,ij->i", record.dtheta, record.dtheta)) / w
-    on = np.r_[False, rate > threshold, False]
-    edges = np.flatnonzero(np.diff(on.astype(np.int8)))
-    if edges.size == 0:
-        return 1.0
-    c1, c2 = np.r_[0.0, np.cumsum(rate * w)], np.r_[0.0, np.cumsum(rate * rate * w)]
-    s, e = edges[::2], edges[1::2]
-    a1, a2 = c1[e] - c1[s], c2[e] - c2[s]
-    return float(max(1.0, np.max(a1 * a1 / a2)))
+    return _longest_run_s(rate, w, (rate > threshold).astype(float))
 
 
 TEMPERATURE_RATE_THRESHOLD = 0.01 / 60.0  # °C/s (0.01 °C/min): slower is not a ramp
@@ -470,20 +478,13 @@ TEMPERATURE_RATE_THRESHOLD = 0.01 / 60.0  # °C/s (0.01 °C/min): slower is not 
 
 def _longest_temperature_run_s(t_s, rate, threshold=TEMPERATURE_RATE_THRESHOLD):
     """Longest one-way temperature run, s: the rate's sign (where faster than ``threshold``) carried across
-    slower samples; over each run of one sign (∫|Ṫ| dt)² / ∫Ṫ² dt — its duration at a constant rate, shorter
-    for a decaying warm-up. 1 s if the temperature does not move."""
+    slower samples, and the longest run of one sign by :func:`_longest_run_s` — its duration at a constant
+    rate, shorter for a decaying warm-up. 1 s if the temperature does not move."""
     w = np.diff(np.r_[t_s[0] - (t_s[1] - t_s[0]), t_s])
     sg = np.where(np.abs(rate) > threshold, np.sign(rate), 0.0)
-    if not sg.any():
-        return 1.0
-    idx = np.maximum.accumulate(np.where(sg != 0, np.arange(sg.size), 0))
-    filled = sg[idx]  # each slow sample takes the sign of the last fast one (0 before the first)
-    edges = np.flatnonzero(np.diff(np.r_[0.0, filled, 0.0]))
-    c1, c2 = np.r_[0.0, np.cumsum(np.abs(rate) * w)], np.r_[0.0, np.cumsum(rate * rate * w)]
-    s, e = edges[:-1], edges[1:]
-    keep = filled[s] != 0
-    a1, a2 = (c1[e] - c1[s])[keep], (c2[e] - c2[s])[keep]
-    return float(max(1.0, np.max(a1 * a1 / np.maximum(a2, 1e-300))))
+    # each slow sample takes the sign of the last fast one (0 before the first)
+    filled = sg[np.maximum.accumulate(np.where(sg != 0, np.arange(sg.size), 0))]
+    return _longest_run_s(np.abs(rate), w, filled)
 
 
 def _epoch_means(rows, counts):
@@ -805,9 +806,10 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
                 extra = eg if extra is None else extra + eg
             if tc_g is not None or tc_gx is not None or tc_a is not None:
                 rr = abs(float(rate[starts[k]]))
-                tk = tc_gx if f_rows is not None and fl[j0:j1].any() else tc_g
+                outside = f_rows is not None and fl[j0:j1].any()
+                tk, tau_k = (tc_gx, tau_x) if outside else (tc_g, cfg.temp_coeff_tau_s)
                 if tk is not None:
-                    eg = (tk * rr) ** 2 * (tau_x if tk is tc_gx and tc_gx is not tc_g else cfg.temp_coeff_tau_s)
+                    eg = (tk * rr) ** 2 * tau_k
                     extra = eg if extra is None else extra + eg
                 if tc_a is not None:
                     extra_a = (tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
