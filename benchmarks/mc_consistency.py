@@ -19,31 +19,14 @@ import warnings
 import numpy as np
 from scipy.stats import chi2
 
-from insthermal.units import DPH_TO_RPS
-from sim.closedloop import judge
-from sim.scenario import SCENARIO_DIR, load_scenario, parse_scenario, run_scenario, with_overrides
+from sim.campaign import nees_campaign
 
 
 def campaign(runs, duration_s, over=()):
-    base = load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(duration_s=duration_s,
-                                                                           calibration_s=3600.0, imu_rate_hz=10.0)
-    if over:
-        base = with_overrides(base, list(over))
-    cfg = {k: dict(v) for k, v in base.cfg.items()}
-    cfg["compensation"]["variants"] = ["rbf+ekf"]
-    base = parse_scenario(cfg, base.name)
-    na, nb, eb_all = [], [], []
-    for seed in range(runs):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            res = run_scenario(base.with_seed(100 + seed))
-        nav = res.variants["rbf+ekf"].solution
-        j = judge(nav, res.records["trajectory"], res.records["truth"])
-        ea, eb = j.att_err, j.gyro_bias_est - j.gyro_bias_true
-        na.append(np.einsum("ki,kij,kj->k", ea, np.linalg.inv(nav.P_att), ea))
-        nb.append(np.einsum("ki,kij,kj->k", eb, np.linalg.inv(nav.P_gyro_bias), eb))
-        eb_all.append(eb / DPH_TO_RPS)
-    return np.mean(na, axis=0), np.mean(nb, axis=0), np.array(eb_all)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = nees_campaign("land_vehicle_gnss.toml", "rbf+ekf", duration_s, 10.0, 3600.0, over=over, runs=runs)
+    return r["nees_attitude"].mean(axis=0), r["nees_gyro_bias"].mean(axis=0), r["gyro_bias_error_dph"]
 
 
 def report(label, runs, anees_a, anees_b, eb):

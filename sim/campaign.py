@@ -19,7 +19,7 @@ import numpy as np
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 from sim.scenario import ScenarioResult, parse_scenario, run_scenario
 
-__all__ = ["run_one", "run_campaign", "aggregate", "write_outputs", "write_campaign"]
+__all__ = ["run_one", "run_campaign", "aggregate", "write_outputs", "write_campaign", "nees_campaign"]
 
 
 def run_one(cfg, name, seed):
@@ -91,6 +91,59 @@ def _set(d, path, v):
     for k in path[:-1]:
         d = d.setdefault(k, {})
     d[path[-1]] = v
+
+
+def nees_campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None, over=(), runs=20,
+                  first_seed=100):
+    """Monte Carlo consistency of one filter variant of a shipped scenario, shortened.
+
+    Parameters
+    ----------
+    name : str
+        Scenario file in ``SCENARIO_DIR``.
+    variant : str
+        A filter variant ('ekf', 'rbf+ekf', …).
+    duration_s, imu_rate_hz, calibration_s : float
+        The shortened run.
+    aid_rate_hz : float, optional
+        Aiding rate instead of the scenario's.
+    over : sequence of str
+        ``section.key=value`` overrides.
+    runs, first_seed : int
+        Seeds ``first_seed … first_seed + runs − 1``.
+
+    Returns
+    -------
+    dict of ndarray
+        Per seed (axis 0) and epoch (axis 1): ``nees_attitude``, ``nees_gyro_bias`` (R, K) of the ψ and
+        gyro-bias blocks against the truth, ``nis`` (R, K) per 3 degrees of freedom, ``z_attitude``,
+        ``z_gyro_bias`` (R, K, 3) error/σ per state, ``gyro_bias_error_dph`` (R, K, 3).
+    """
+    from sim.closedloop import judge
+    from sim.scenario import SCENARIO_DIR, load_scenario, with_overrides
+
+    base = load_scenario(SCENARIO_DIR / name).shortened(duration_s=duration_s, calibration_s=calibration_s,
+                                                        imu_rate_hz=imu_rate_hz)
+    if over:
+        base = with_overrides(base, list(over))
+    cfg = {k: dict(v) for k, v in base.cfg.items()}
+    cfg["compensation"]["variants"] = [variant]
+    if aid_rate_hz:
+        cfg["aiding"]["rate_hz"] = aid_rate_hz
+    base = parse_scenario(cfg, base.name)
+    out = {k: [] for k in ("nees_attitude", "nees_gyro_bias", "nis", "z_attitude", "z_gyro_bias",
+                           "gyro_bias_error_dph")}
+    for seed in range(first_seed, first_seed + runs):
+        res = run_scenario(base.with_seed(seed))
+        nav = res.variants[variant].solution
+        j = judge(nav, res.records["trajectory"], res.records["truth"])
+        ea, eb = j.att_err, j.gyro_bias_est - j.gyro_bias_true
+        for key, e, P in (("attitude", ea, nav.P_att), ("gyro_bias", eb, nav.P_gyro_bias)):
+            out[f"nees_{key}"].append(np.einsum("ki,kij,kj->k", e, np.linalg.inv(P), e))
+            out[f"z_{key}"].append(e / np.sqrt(np.diagonal(P, axis1=1, axis2=2)))
+        out["nis"].append(nav.nis / nav.nis_dof * 3)
+        out["gyro_bias_error_dph"].append(eb / DPH_TO_RPS)
+    return {k: np.array(v) for k, v in out.items()}
 
 
 def aggregate(summaries):

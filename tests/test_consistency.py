@@ -11,41 +11,31 @@ from scipy.stats import chi2
 
 from insthermal.navigate import NavigationWarning
 from insthermal.units import DPH_TO_RPS
-from sim.closedloop import judge
+from sim.campaign import nees_campaign
 from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrides
 
 RUNS = 20
 
 
 def _campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz=None, over=()):
-    base = load_scenario(SCENARIO_DIR / name).shortened(duration_s=duration_s, calibration_s=calibration_s,
-                                                        imu_rate_hz=imu_rate_hz)
-    if over:
-        base = with_overrides(base, list(over))
-    cfg = {k: dict(v) for k, v in base.cfg.items()}
-    cfg["compensation"]["variants"] = [variant]
-    if aid_rate_hz:
-        cfg["aiding"]["rate_hz"] = aid_rate_hz
-    from sim.scenario import parse_scenario
-
-    base = parse_scenario(cfg, base.name)
-    nees_a, nees_b, nis, z_a, z_b = [], [], [], [], []
-    for seed in range(RUNS):
-        res = run_scenario(base.with_seed(100 + seed))
-        r = res.records
-        nav = res.variants[variant].solution
-        j = judge(nav, r["trajectory"], r["truth"])
-        ea, eb = j.att_err, j.gyro_bias_est - j.gyro_bias_true
-        nees_a.append(np.einsum("ki,kij,kj->k", ea, np.linalg.inv(nav.P_att), ea))
-        nees_b.append(np.einsum("ki,kij,kj->k", eb, np.linalg.inv(nav.P_gyro_bias), eb))
-        nis.append(nav.nis / nav.nis_dof * 3)  # per 3 degrees of freedom
-        z_a.append(ea / np.sqrt(np.diagonal(nav.P_att, axis1=1, axis2=2)))
-        z_b.append(eb / np.sqrt(np.diagonal(nav.P_gyro_bias, axis1=1, axis2=2)))
-    return (np.mean(nees_a, axis=0), np.mean(nees_b, axis=0), np.mean(nis, axis=0),
-            np.sqrt(np.mean(np.concatenate(z_a) ** 2, axis=0)), np.sqrt(np.mean(np.concatenate(z_b) ** 2, axis=0)))
+    """Per-epoch ANEES of attitude and bias, ANIS per 3 dof, and RMS(error/σ) per state over the 20 seeds."""
+    r = nees_campaign(name, variant, duration_s, imu_rate_hz, calibration_s, aid_rate_hz, over, runs=RUNS)
+    rms = {k: np.sqrt(np.mean(r[k].reshape(-1, 3) ** 2, axis=0)) for k in ("z_attitude", "z_gyro_bias")}
+    return (r["nees_attitude"].mean(axis=0), r["nees_gyro_bias"].mean(axis=0), r["nis"].mean(axis=0),
+            rms["z_attitude"], rms["z_gyro_bias"])
 
 
 LO, HI = chi2.ppf([0.025, 0.975], 3 * RUNS) / RUNS
+
+
+def _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b):
+    """The measurements agree with the filter (ANIS inside its band on > 90 % of epochs), the ANEES of the
+    attitude and bias blocks is under its upper band on > 90 %, and RMS(error/σ) < 1.5 for every state."""
+    ok = np.isfinite(anis)
+    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
+    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
+    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
+    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
 
 
 @pytest.mark.parametrize("variant", ["rbf+ekf", "ekf"])
@@ -55,12 +45,7 @@ def test_land_vehicle_gnss_full_error_model_is_consistent(variant):
     with a fixed 1200 s temperature τ and 10 s turn τ the attitude ANEES left its band on 28 % of the epochs)."""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", variant, 3600.0, 10.0, 3600.0)
     # the measurements agree with the filter (two NIS of 3 dof per epoch, averaged per 3 dof)
-    ok = np.isfinite(anis)
-    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
-    # never over-confident: ANEES under the upper band on > 90 % of epochs, RMS(error/σ) < 1.5 per state
-    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
-    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
-    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+    _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
     # and not uselessly timid in attitude: mean ANEES above a third of its dof
     assert anees_a.mean() > 1.0
 
@@ -74,11 +59,7 @@ def test_land_vehicle_away_from_the_calibration_ambient_is_never_over_confident(
     mean 5.9 at 10 °C."""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("land_vehicle_gnss.toml", "rbf+ekf", 1800.0, 10.0, 3600.0,
                                                    over=tuple(ambient.split(";")))
-    ok = np.isfinite(anis)
-    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
-    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
-    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
-    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+    _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
 def test_a_short_bench_run_extrapolated_for_most_of_the_hour():
@@ -109,10 +90,7 @@ def test_static_zupt_at_the_imu_rate_is_consistent():
     """ZUPT at 100 Hz (the IMU rate) on the static warm-up: the covariance is right at any aiding rate."""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("static_warmup_zupt.toml", "rbf+ekf", 150.0, 100.0, 1800.0,
                                                    aid_rate_hz=100.0)
-    ok = np.isfinite(anis)
-    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
-    assert np.mean(anees_a < HI) > 0.9 and np.mean(anees_b < HI) > 0.9
-    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+    _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
 def test_tactical_chamber_cycle_with_zupt_is_consistent():
@@ -125,11 +103,7 @@ def test_tactical_chamber_cycle_with_zupt_is_consistent():
     """
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0,
                                                    over=("imu.grade=tactical",))
-    ok = np.isfinite(anis)
-    assert np.mean((anis[ok] > LO) & (anis[ok] < HI)) > 0.9
-    assert np.mean(anees_a < HI) > 0.9, anees_a.mean()
-    assert np.mean(anees_b < HI) > 0.9, anees_b.mean()
-    assert np.all(rz_a < 1.5) and np.all(rz_b < 1.5), (rz_a, rz_b)
+    _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
 def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
