@@ -246,7 +246,7 @@ def _add_campaign_opts(p):
 def _cmd_fit(a):
     from insthermal.records import screen_glitches
 
-    check_outputs([a.output], a.records)
+    check_outputs([a.output], a.records, files=[(a.output, "-o")])
     recs = [screen_glitches(_read(p, a), a.glitch) for p in a.records]
     n = sum(len(r) for r in recs)
     ncols = (a.centers if a.method == "uniform" else a.max_centers) + len(recs) + 3
@@ -338,7 +338,7 @@ def _cmd_compensate(a):
     from insthermal.records import REQUIRED_COLUMNS, ThermalRecord, read_table_csv, rewrite_record_csv, validate_series
     from insthermal.units import canonical_gyro_unit
 
-    check_outputs([a.output], [a.record, a.model])
+    check_outputs([a.output], [a.record, a.model], files=[(a.output, "-o")])
     m = load_model(a.model)
     factor = gyro_unit_factor(a.gyro_unit)
     from insthermal.records import parse_column_map, to_celsius

@@ -119,7 +119,8 @@ def cmd_navigate(a):
 
     inputs = [a.record] + [p for p in (a.model, a.position, a.velocity, a.odometer) if p] + \
         ([a.zupt] if a.zupt not in (None, "all") else [])
-    check_outputs([a.output] + ([a.recalibrate] if a.recalibrate else []), inputs)
+    check_outputs([a.output] + ([a.recalibrate] if a.recalibrate else []), inputs,
+                  files=[(a.recalibrate, "--recalibrate")] if a.recalibrate else [])
     check_output_dir(a.output)
     if a.recalibrate and not a.model:
         raise ValueError("--recalibrate needs the bench model (-m MODEL.json) as its prior")
@@ -132,6 +133,14 @@ def cmd_navigate(a):
                        time_format=a.time_format)
     if model is not None and rec.temp_c is None:
         raise ValueError(f"{a.record}: -m {a.model} needs a temperature_c column, and the record has none")
+    if a.recalibrate:
+        # what would refuse the recalibration after the run is refused before it
+        from insthermal.recalibrate import check_field_run
+
+        check_field_run(model, rec.temp_c, name=str(a.record))
+        if not (a.position or a.velocity or a.zupt or a.odometer or a.nhc):
+            raise ValueError("--recalibrate needs aiding (--position, --velocity, --zupt, --odometer or --nhc): the "
+                             "field run's bias estimates come from the filter")
     aids = []
     if a.position:
         aids.append(read_position_csv(a.position, _positive(a.position_sigma, "--position-sigma")))
@@ -200,12 +209,17 @@ def cmd_navigate(a):
         print(f"warning: {w.message}", file=sys.stderr)
     summ = sol.summary()
     summ["warnings"] = [str(w.message) for w in caught]
-    recal = None
+    recal = refused = None
     if a.recalibrate:
-        from insthermal.recalibrate import field_samples, recalibrate
+        from insthermal.recalibrate import RecalibrationError, field_samples, recalibrate
 
-        recal = recalibrate(model, field_samples(sol, name=str(a.record)))
-        summ["recalibration"] = {ax: v for ax, v in recal.report["axes"].items()}
+        try:
+            recal = recalibrate(model, field_samples(sol, name=str(a.record)))
+            summ["recalibration"] = {ax: v for ax, v in recal.report["axes"].items()}
+        except RecalibrationError as e:
+            # the navigation solution is still written (it is the user's run); the model is not
+            refused = e
+            summ["recalibration"] = {"refused": str(e)}
     with staged_output_dir(a.output) as d:
         write_columns_csv(d / "solution.csv", sol.to_columns())
         write_json(d / "summary.json", summ)
@@ -223,6 +237,8 @@ def cmd_navigate(a):
     print(f"  final: {f['latitude_deg']:.7f}° {f['longitude_deg']:.7f}° {f['height_m']:.2f} m, "
           f"roll {f['roll_deg']:.4f}° pitch {f['pitch_deg']:.4f}° yaw {f['yaw_deg']:.4f}°")
     print(f"wrote {a.output}/solution.csv, summary.json" + ("" if a.no_plots else ", solution.png"))
+    if refused is not None:
+        raise RecalibrationError(f"{refused}; {a.recalibrate} not written")
     if recal is not None:
         recal.save(a.recalibrate)
         for ax, v in recal.report["axes"].items():

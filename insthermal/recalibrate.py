@@ -34,7 +34,7 @@ from insthermal.model import ExtrapolationWarning, ThermalBiasModel
 from insthermal.records import ThermalRecord
 from insthermal.units import DPH_TO_RPS
 
-__all__ = ["FieldSamples", "field_samples", "recalibrate", "RecalibrationError"]
+__all__ = ["FieldSamples", "field_samples", "recalibrate", "RecalibrationError", "check_field_run"]
 
 
 class RecalibrationError(ValueError):
@@ -103,6 +103,38 @@ def field_samples(sol, skip_s=30.0, name=None):
                         sm["sigma"][keep, 9:12], nm, ps)
 
 
+def check_field_run(bench, temp_c=None, bin_c=0.25, name="field run"):
+    """What can be told before a field run is navigated: the prior is a temperature-input model, and the record's
+    temperature spans at least three bins.
+
+    Parameters
+    ----------
+    bench : ThermalBiasModel or SelectedModel
+    temp_c : ndarray, shape (N,), optional
+        The record's temperature column, °C.
+    bin_c : float
+    name : str
+
+    Raises
+    ------
+    RecalibrationError
+    """
+    models, _ = _axis_models(bench)
+    for i, m in enumerate(models):
+        if m is not None and m.uses_rate:
+            raise RecalibrationError(f"axis {'xyz'[i]}: recalibration of a temperature-rate model is not supported")
+    if all(m is None for m in models):
+        raise RecalibrationError("the prior model compensates no axis; there is nothing to recalibrate")
+    if temp_c is not None:
+        T = np.asarray(temp_c, dtype=float)
+        T = T[np.isfinite(T)]
+        lo = math.floor(T.min() / bin_c) * bin_c if T.size else 0.0
+        nb = np.unique(np.floor((T - lo) / bin_c)).size if T.size else 0
+        if nb < 3:
+            raise RecalibrationError(f"{name}: its temperature spans {np.ptp(T) if T.size else 0.0:.2f} °C, less "
+                                     f"than three {bin_c:g} °C bins: it cannot teach the model a shape")
+
+
 def _axis_models(model):
     from insthermal.selection import SelectedModel
 
@@ -151,10 +183,8 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
     runs = [runs] if isinstance(runs, FieldSamples) else list(runs)
     if not runs:
         raise RecalibrationError("no field runs given")
+    check_field_run(bench)
     models, report = _axis_models(bench)
-    for i, m in enumerate(models):
-        if m is not None and m.uses_rate:
-            raise RecalibrationError(f"axis {'xyz'[i]}: recalibration of a temperature-rate model is not supported")
     ref = next(m for m in models if m is not None)
     lo, hi = float(ref.x_lo_[0]), float(ref.x_hi_[0])
     Tg = np.linspace(lo, hi, grid)

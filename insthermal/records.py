@@ -968,15 +968,30 @@ def read_zupt_csv(path, rate_hz, sigma_mps):
 
 
 # ---------------------------------------------------------------------------------- writing
-def check_outputs(outputs, inputs):
-    """Refuse an output path that is one of the inputs (same file once resolved).
+def check_outputs(outputs, inputs, files=()):
+    """Refuse, before any work, an output path that is one of the inputs (same file once resolved), and a file
+    output that cannot be written where it is asked for.
 
     Parameters
     ----------
     outputs, inputs : sequence of str or path-like
+    files : sequence of (str or path-like, str)
+        File outputs with the option that names them (e.g. ``("field.json", "--recalibrate")``): each must not be
+        an existing directory, and its directory must exist and be writable (found out after an hour's run, the
+        run was lost).
     """
     import os
     from pathlib import Path
+
+    for f, flag in files:
+        q = Path(f)
+        d = q.parent if str(q.parent) else Path(".")
+        if q.is_dir():
+            raise ValueError(f"{flag} {f}: is a directory; give a file name")
+        if not d.is_dir():
+            raise ValueError(f"{flag} {f}: the directory {d} does not exist")
+        if not os.access(d, os.W_OK):
+            raise ValueError(f"{flag} {f}: the directory {d} is not writable")
 
     ins = {}
     for p in inputs:

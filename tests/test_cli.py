@@ -114,6 +114,13 @@ def test_compensate_carries_columns_byte_for_byte_and_refuses_double_compensatio
     assert main(["compensate", str(src), "-m", str(model), "-o", str(src)]) == 2
     assert "would overwrite the input" in capsys.readouterr().err
     assert src.read_bytes() == before
+    # a file output that cannot be written is refused before the work, naming the option
+    for cmd in (["compensate", str(src), "-m", str(model)], ["fit", str(src)]):
+        assert main(cmd + ["-o", str(tmp_path / "nodir" / "x.out")]) == 2
+        assert "-o " in (err := capsys.readouterr().err) and "nodir does not exist" in err
+        assert main(cmd + ["-o", str(tmp_path)]) == 2
+        assert "is a directory" in capsys.readouterr().err
+    assert not (tmp_path / "nodir").exists()
 
 
 def test_plotting_leaves_the_backend_alone(tmp_path):

@@ -182,6 +182,51 @@ def test_cli_navigate_recalibrate(tmp_path):
     r = subprocess.run(exe + ["navigate", "imu.csv", "--position", "position.csv", "--recalibrate", "f2.json",
                               "-o", "x"], cwd=rec, capture_output=True, text=True)
     assert r.returncode == 2 and "needs the bench model" in r.stderr
+    # refused before the run, not after it: a model path whose directory does not exist (the run used to be
+    # navigated and then lost on a raw "[Errno 2]"), a run without aiding (no filter, no bias estimates)
+    for extra, why in ((["--recalibrate", "nodir/f.json"], "--recalibrate nodir/f.json: the directory nodir does "
+                        "not exist"), (["--recalibrate", "rbf_ekf"], "is a directory")):
+        (rec / "rbf_ekf").mkdir(exist_ok=True)
+        r = subprocess.run(exe + line.split()[1:-1] + ["nav_early"] + extra, cwd=rec, capture_output=True, text=True)
+        assert r.returncode == 2 and why in r.stderr, r.stderr
+        assert not (rec / "nav_early").exists()
+    free = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf"))
+    r = subprocess.run(exe + free.split()[1:-1] + ["nav_free", "--recalibrate", "f3.json"], cwd=rec,
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "--recalibrate needs aiding" in r.stderr, r.stderr
+    assert not (rec / "nav_free").exists()
+    # an inconsistent field run (velocity fixes claimed 17× better than they are): the model is refused, the
+    # user's navigation solution is still written, and its summary says why
+    vel = (rec / "velocity.csv").read_text().splitlines()
+    (rec / "vlie.csv").write_text("\n".join([vel[0]] + [",".join(v.split(",")[:-1] + ["0.003"]) for v in vel[1:]]))
+    lie = [x if x != "velocity.csv" else "vlie.csv" for x in line.split()[1:-1]] + ["nav_lie"]
+    r = subprocess.run(exe + lie + ["--recalibrate", "f4.json"], cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 2 and "failed its consistency check" in r.stderr and "f4.json not written" in r.stderr
+    assert not (rec / "f4.json").exists() and (rec / "nav_lie" / "solution.csv").exists()
+    assert "failed its consistency check" in json.loads((rec / "nav_lie" / "summary.json").read_text())[
+        "recalibration"]["refused"]
+
+
+def test_field_run_checks_before_the_run():
+    """A temperature-rate prior, a prior that compensates nothing, a field record whose temperature spans fewer
+    than three bins: refused before navigating (each used to surface only after the run, the last one as a
+    StopIteration)."""
+    from insthermal.model import ThermalBiasModel
+    from insthermal.recalibrate import check_field_run
+    from insthermal.records import ThermalRecord
+    from insthermal.selection import SelectedModel
+
+    t = np.arange(3600.0)
+    T = 20 + 15 * (1 - np.exp(-t / 900))
+    rec = ThermalRecord(t, T, np.column_stack([1e-7 * (T - 20)] * 3), name="bench")
+    m = ThermalBiasModel().fit(rec)
+    check_field_run(m, T)  # 15 °C: fine
+    with pytest.raises(RecalibrationError, match=r"spans 0\.30 °C, less than three 0\.25 °C bins"):
+        check_field_run(m, np.linspace(30.0, 30.3, 100), name="parked")
+    with pytest.raises(RecalibrationError, match="temperature-rate model"):
+        check_field_run(ThermalBiasModel(inputs="temperature+rate").fit(rec), T)
+    with pytest.raises(RecalibrationError, match="compensates no axis"):
+        check_field_run(SelectedModel([None, None, None], {}), T)
 
 
 def test_outside_the_calibrated_range_the_filter_is_told_the_whole_slope():
