@@ -236,34 +236,20 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
     return summ
 
 
-def write_records(res: ScenarioResult, outdir):
-    """The test run as the files a lab would have, in ``outdir/records``.
+def _write_run(d, rec, aiding):
+    """One run's IMU log and aiding as lab files in directory ``d``; returns {navigate option: file name}."""
+    from insthermal.records import write_columns_csv
 
-    ``imu.csv`` (rates in deg/h and m/s², the held temperature reading), the aiding
-    (``position.csv``, ``velocity.csv``; a ZUPT with the drawn residual motion of the parked vehicle
-    is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format),
-    ``truth.csv`` (true trajectory and gyro bias at the epochs), the calibration record
-    (``calibration.csv``), the fitted model(s) and ``commands.txt`` with the ``insthermal
-    navigate`` line that reproduces each variant.
-    """
-    from insthermal.records import write_columns_csv, write_record_csv
-
-    K = DPH_TO_RPS
-
-    r = res.records
-    d = Path(outdir) / "records"
-    d.mkdir()
-    rec, traj, truth = r["imu"], r["trajectory"], r["truth"]
     w, f = rec.omega_ib_b, rec.f_ib_b
     cols = {"time_s": rec.t_s}
     for i, a in enumerate("xyz"):
-        cols[f"gyro_{a}"] = w[:, i] / K
+        cols[f"gyro_{a}"] = w[:, i] / DPH_TO_RPS
     for i, a in enumerate("xyz"):
         cols[f"accel_{a}"] = f[:, i]
     cols["temperature_c"] = rec.temp_c
     write_columns_csv(d / "imu.csv", cols)
     files = {}
-    for a in r["aiding"]:
+    for a in aiding:
         if a.kind == "position":
             files["position"] = "position.csv"
             write_columns_csv(d / "position.csv", {"time_s": a.t_s, "latitude_deg": np.degrees(a.llh[:, 0]),
@@ -275,6 +261,31 @@ def write_records(res: ScenarioResult, outdir):
             files["velocity"] = fn
             write_columns_csv(d / fn, {"time_s": a.t_s, "v_north_mps": v[:, 0], "v_east_mps": v[:, 1],
                                        "v_down_mps": v[:, 2], "sigma_mps": a.sigma_mps[:, 0]})
+    return files
+
+
+def write_records(res: ScenarioResult, outdir):
+    """The test run as the files a lab would have, in ``outdir/records``.
+
+    ``imu.csv`` (rates in deg/h and m/s², the held temperature reading), the aiding
+    (``position.csv``, ``velocity.csv``; a ZUPT with the drawn residual motion of the parked vehicle
+    is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format),
+    ``truth.csv`` (true trajectory and gyro bias at the epochs), the calibration record
+    (``calibration.csv``), the fitted model(s) and ``commands.txt`` with the ``insthermal
+    navigate`` line that reproduces each variant. With ``calibration.field_runs``: each field run's IMU log
+    and aiding in ``field_N/``, the bench fit as ``model_rbf_bench.json`` (``model_rbf.json`` is the
+    recalibrated model the variants use), and in ``commands.txt`` the ``navigate … --recalibrate`` chain that
+    recalibrates the bench model run by run (``model_rbf_field_N.json``; the last one is ``model_rbf.json``).
+    """
+    from insthermal.records import write_columns_csv, write_record_csv
+
+    K = DPH_TO_RPS
+
+    r = res.records
+    d = Path(outdir) / "records"
+    d.mkdir()
+    traj, truth = r["trajectory"], r["truth"]
+    files = _write_run(d, r["imu"], r["aiding"])
     idx = truth.idx
     rpy = np.degrees(traj.rpy(idx))
     tcols = {"time_s": idx * traj.dt, "latitude_deg": np.degrees(traj.lat[idx]),
@@ -295,16 +306,35 @@ def write_records(res: ScenarioResult, outdir):
     llh = ",".join(repr(float(x)) for x in (np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
     r0 = ",".join(repr(float(x)) for x in np.degrees(traj.rpy(np.array([0]))[0]))
     v0 = ",".join(repr(float(x)) for x in traj.v_n[0])
-    base = (f"insthermal navigate imu.csv --init-llh={llh} --init-rpy={r0} --init-vel={v0} "
-            f"--output-interval-s {1.0 / aid['rate_hz']!r}")
+    opts = (f"--init-llh={llh} --init-rpy={r0} --init-vel={v0} --output-interval-s {1.0 / aid['rate_hz']!r}")
     lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
+    if r.get("field_runs"):
+        r["bench_model"].save(d / "model_rbf_bench.json")
+        lines += ["# field recalibration: each field run (same trajectory, test ambient, its own seed) updates the",
+                  "# model in turn, from the bench fit; model_rbf.json, which the variants below use, is the last one"]
+        prior = "model_rbf_bench.json"
+        for j, fr in enumerate(r["field_runs"], start=1):
+            sub = d / f"field_{j}"
+            sub.mkdir()
+            ff = _write_run(sub, fr["imu"], fr["aiding"])
+            out = f"model_rbf_field_{j}.json"
+            cmd = (f"insthermal navigate field_{j}/imu.csv {opts} -m {prior}"
+                   + "".join(f" --{k} field_{j}/{fn}" for k, fn in ff.items()) + f" --vertical {aid['vertical']} "
+                   + " ".join(_ekf_flags(fr["info"])) + f" --recalibrate {out} -o nav_field_{j}")
+            if fr["refused"]:
+                lines += [f"# {fr['name']} was refused ({fr['refused']}); the next run starts from {prior}",
+                          f"# {cmd}"]
+            else:
+                lines.append(cmd)
+                prior = out
+        lines.append("")
     for v in scn["compensation"]["variants"]:
-        cmd = base
+        cmd = f"insthermal navigate imu.csv {opts}"
         if v.startswith("rbf"):
             cmd += f" -m model_{'rbf_rate' if 'rate' in v else 'rbf'}.json"
         if v.endswith("ekf"):
             cmd += "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {aid['vertical']}"
-            cmd += " " + " ".join(_ekf_flags(res.variants[v].solution))
+            cmd += " " + " ".join(_ekf_flags(res.variants[v].solution.info))
         else:
             cmd += " --vertical hold"
         lines.append(f"{cmd} -o nav_{v.replace('+', '_')}")
@@ -312,9 +342,9 @@ def write_records(res: ScenarioResult, outdir):
     (d / "commands.txt").write_text("\n".join(lines) + "\n")
 
 
-def _ekf_flags(sol):
-    """The filter tuning of a solution as navigate flags (edge units)."""
-    c = sol.info["ekf_config"]
+def _ekf_flags(info):
+    """The filter tuning of a solution (its ``info``: EKFConfig and NavConfig) as navigate flags (edge units)."""
+    c = info["ekf_config"]
     r = lambda x: repr(float(x))
     return [f"--gyro-arw {c.gyro_arw / ARW_DPSH_TO_RPSS!r}", f"--accel-vrw {c.accel_vrw / VRW_MPSSH_TO_MPSS!r}",
             f"--gyro-bias-sigma {c.gyro_bias_sigma[0] / DPH_TO_RPS!r}", f"--gyro-bias-tau-s {c.gyro_bias_tau_s[0]!r}",
@@ -327,12 +357,12 @@ def _ekf_flags(sol):
         if c.gyro_bias_instability is not None else []) + (
         ["--scale-factor-states", f"--gyro-sf-sigma {c.gyro_sf_sigma * 1e6!r}"] if c.scale_factor_states else []) + (
         ["--misalignment-states", f"--gyro-misalignment-sigma {c.gyro_misalignment_sigma * 1e6!r}"]
-        if c.misalignment_states else []) + _nav_flags(sol, c)
+        if c.misalignment_states else []) + _nav_flags(info, c)
 
 
-def _nav_flags(sol, c):
+def _nav_flags(info, c):
     """The covering-noise options of a solution's NavConfig as navigate flags (edge units)."""
-    n = sol.info["nav_config"]
+    n = info["nav_config"]
     out = []
     if c.accel_bias_rw is not None:
         # 2σ²/τ with τ = 600 s written back as σ

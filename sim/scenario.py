@@ -679,11 +679,15 @@ def _field_recalibration(scn, spec, tparams, bench):
 
     Returns
     -------
-    model, refused : the recalibrated model (the bench model if every run was refused), list of str
+    model : the recalibrated model (the bench model if every run was refused)
+    refused : list of str
+    runs : list of dict
+        Per field run, what its lab records are written from: ``name``, ``imu`` (NavRecord), ``aiding``, the
+        filter's ``info`` (its EKFConfig and NavConfig) and ``refused`` (the reason, or None).
     """
     from insthermal.recalibrate import RecalibrationError, field_samples, recalibrate
 
-    model, refused = bench, []
+    model, refused, runs = bench, [], []
     for j in range(scn["calibration"]["field_runs"]):
         seed = scn["run"]["seed"] + 1000 + j
         traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, seed)
@@ -693,14 +697,18 @@ def _field_recalibration(scn, spec, tparams, bench):
             warnings.simplefilter("ignore", ExtrapolationWarning)
             warnings.simplefilter("ignore", NavigationWarning)
             nav = navigate(record, aids, model, cfg)
+        run = {"name": f"field run {j + 1} (seed {seed})", "imu": record, "aiding": aids, "refused": None,
+               "info": {k: nav.info[k] for k in ("ekf_config", "nav_config")}}
+        runs.append(run)
         try:
-            model = recalibrate(model, field_samples(nav, name=f"field run {j + 1} (seed {seed})"))
+            model = recalibrate(model, field_samples(nav, name=run["name"]))
         except RecalibrationError as e:
             # (the NIS monitor's windows false-alarm on about 1 % of consistent runs: seed 1013 of the land
             # scenario at 25 °C is one — it used to end the whole scenario)
             refused.append(str(e))
+            run["refused"] = str(e)
             warnings.warn(f"{scn.name}: {e}; the model is not updated by it", NavigationWarning, stacklevel=3)
-    return model, refused
+    return model, refused, runs
 
 
 def run_scenario(scn: Scenario, progress=None):
@@ -724,10 +732,10 @@ def run_scenario(scn: Scenario, progress=None):
     models, cal_lab = calibrate(scn) if any(v.startswith("rbf") for v in variants) else ({}, None)
     tick("calibration")
     traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, run["seed"])
-    bench = None
+    bench, field_runs = None, []
     if models.get("rbf") is not None and scn["calibration"]["field_runs"]:
         bench = models["rbf"]
-        models["rbf"], refused = _field_recalibration(scn, spec, tparams, bench)
+        models["rbf"], refused, field_runs = _field_recalibration(scn, spec, tparams, bench)
         tick("field recalibration")
     results = {}
     for v in variants:
@@ -782,4 +790,5 @@ def run_scenario(scn: Scenario, progress=None):
                "sensor_c": np.interp(sol.t_s, *reading), "ambient_c": sol.extras["ambient_c"]}
     return ScenarioResult(scn, results, rbf, thermal,
                           records={"imu": record, "aiding": aids, "truth": truth, "trajectory": traj,
-                                   "models": models, "calibration": cal_lab, "reading": reading})
+                                   "models": models, "calibration": cal_lab, "reading": reading,
+                                   "bench_model": bench, "field_runs": field_runs})

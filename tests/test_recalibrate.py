@@ -160,12 +160,23 @@ def test_recalibration_accumulates_and_round_trips(land, tmp_path):
 def test_cli_navigate_recalibrate(tmp_path):
     text = (SCENARIO_DIR / "land_vehicle_gnss.toml").read_text().replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0")
     text = text.replace("ambient_c = 21.0", "ambient_c = 25.0").replace("duration_s = 3600.0", "duration_s = 1800.0")
-    (tmp_path / "s.toml").write_text(text)
+    (tmp_path / "s.toml").write_text(text.replace("[calibration]\n", "[calibration]\nfield_runs = 1\n"))
     exe = [sys.executable, "-m", "insthermal.cli"]
     r = subprocess.run(exe + ["simulate", str(tmp_path / "s.toml"), "-o", str(tmp_path / "out"), "--records",
                               "--no-progress"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     rec = tmp_path / "out" / "records"
+    # the scenario's field run as lab files: its navigate --recalibrate line, run from the shell on them, gives
+    # the model the scenario recalibrated (model_rbf.json) from the bench fit (model_rbf_bench.json)
+    field = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.startswith("insthermal navigate "
+                                                                                           "field_1/imu.csv"))
+    r = subprocess.run(exe + field.split()[1:], cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    T = np.linspace(22.0, 38.0, 33)
+    sim_m, shell_m, bench_m = (load_model(rec / f).predict(T) for f in ("model_rbf.json", "model_rbf_field_1.json",
+                                                                        "model_rbf_bench.json"))
+    change = np.abs(sim_m - bench_m).max()
+    assert change > 0.01 * 4.848e-6 and np.abs(shell_m - sim_m).max() < 1e-3 * change
     line = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
     args = line.split()[1:] + ["--recalibrate", "field.json"]
     # the bench model runs 5 °C off its calibration ambient: tell the filter it leaves a third of the drift
