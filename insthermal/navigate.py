@@ -108,6 +108,10 @@ class NavConfig:
     smooth : bool
         Keep the filter's transitions and covariances and run a Rauch–Tung–Striebel pass backward over
         them: :attr:`NavSolution.smoothed` (bias estimates and σ using the whole run).
+    smoother_memory_gb : float
+        Above this the smoother's stored matrices (3 × epochs × n² doubles: 5 GB for ten hours of 10 Hz fixes
+        with 24 states) go to temporary files instead of memory, removed after the run (``TMPDIR`` chooses
+        where; a run that would not fit on that disk either is refused before it starts).
     gyro_bias_rate_coeff : tuple of 3, optional
         Sensitivity of the bias to the temperature *rate* (rad/s per °C/s; the Shupe term a
         temperature-only model leaves): the bias then moves at k·d²T/dt², covered like the
@@ -135,6 +139,7 @@ class NavConfig:
     gyro_bias_rate_coeff: tuple | None = None
     smooth: bool = False
     gyro_bias_temp_coeff_extrapolated: tuple | None = None
+    smoother_memory_gb: float = 2.0
 
     def __post_init__(self):
         if self.vertical not in ("auto", "free", "hold"):
@@ -143,7 +148,7 @@ class NavConfig:
         number = isinstance(tau, int | float) and not isinstance(tau, bool) and math.isfinite(tau) and tau > 0
         if not (number or (isinstance(tau, str) and tau == "auto")):
             raise ValueError(f"`rotation_tau_s` must be a positive number of seconds or 'auto', got {tau!r}")
-        for k in ("align_s", "output_interval_s", "block_s", "temp_coeff_tau_s"):
+        for k in ("align_s", "output_interval_s", "block_s", "temp_coeff_tau_s", "smoother_memory_gb"):
             v = getattr(self, k)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
@@ -494,7 +499,33 @@ def _epoch_means(rows, counts):
                             range(rows.shape[1])]) / counts[:, None]
 
 
-def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post):
+class _SmootherSpill:
+    """The smoother's three (K, n, n) stores as memory-mapped temporary files, removed by :meth:`close`."""
+
+    def __init__(self, K, n, need, name):
+        import shutil
+        import tempfile
+
+        self._dir = tempfile.TemporaryDirectory(prefix="insthermal-smoother-")
+        free = shutil.disk_usage(self._dir.name).free
+        if free < 1.05 * need:
+            self._dir.cleanup()
+            raise ValueError(f"{name}: smoothing {K} epochs of {n} states needs {need / 1e9:.1f} GB, more than "
+                             f"`smoother_memory_gb` in memory and more than the {free / 1e9:.1f} GB free in the "
+                             f"temporary directory; set TMPDIR to a larger disk, or lower the aiding rate")
+        self.arrays = [np.lib.format.open_memmap(f"{self._dir.name}/{k}.npy", mode="w+", dtype=np.float64,
+                                                 shape=(K, n, n)) for k in ("phi", "prior", "post")]
+
+    def close(self):
+        for a in self.arrays:
+            mm = getattr(a, "_mmap", None)  # unmapped before the files go (Windows cannot remove a mapped file)
+            if mm is not None:
+                mm.close()
+        self.arrays = []
+        self._dir.cleanup()
+
+
+def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None):
     """Rauch–Tung–Striebel pass over a closed-loop error-state filter's stored epochs.
 
     In closed loop the error state is reset after every update: the estimate relative to the corrected
@@ -514,6 +545,9 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post):
         The updates' estimate at each epoch (zero where none), before the feedback.
     bias_post : ndarray, shape (K, 3)
         The filter's accumulated residual gyro bias after each epoch's feedback, rad/s.
+    out : ndarray, shape (K, n, n), optional
+        Where to put the smoothed covariance; may be ``P_post`` itself (each Pₖ|ₖ is read before Pˢₖ is
+        written), which saves a copy of the largest array.
 
     Returns
     -------
@@ -524,13 +558,16 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post):
     """
     K, n = x_upd.shape
     xs = np.zeros((K, n))
-    Ps = np.empty_like(P_post)
+    Ps = np.empty_like(P_post) if out is None else out
     Ps[-1] = P_post[-1]
+    nxt = np.array(Ps[-1])
     for k in range(K - 2, -1, -1):
-        C = np.linalg.solve(P_prior[k + 1].T, (P_post[k] @ Phi[k + 1].T).T).T
+        Pk = np.array(P_post[k])
+        C = np.linalg.solve(P_prior[k + 1].T, (Pk @ Phi[k + 1].T).T).T
         xs[k] = C @ (xs[k + 1] + x_upd[k + 1])
-        Ps[k] = P_post[k] + C @ (Ps[k + 1] - P_prior[k + 1]) @ C.T
-        Ps[k] = 0.5 * (Ps[k] + Ps[k].T)
+        nxt = Pk + C @ (nxt - P_prior[k + 1]) @ C.T
+        nxt = 0.5 * (nxt + nxt.T)
+        Ps[k] = nxt
     return bias_post + xs[:, 9:12], Ps
 
 
@@ -718,10 +755,17 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             warnings.warn(f"{a.name}: {multi} {kind} measurement(s) share an IMU sample with a later one and are not "
                           "used (aiding faster than the IMU?)", NavigationWarning, stacklevel=2)
 
+    spill = None
     if cfg.smooth and use_filter:
-        st_Phi = np.empty((K, dim, dim))
-        st_Pp = np.empty((K, dim, dim))
-        st_Pu = np.empty((K, dim, dim))
+        need = 3 * K * dim * dim * 8
+        if need > cfg.smoother_memory_gb * 1e9:
+            spill = _SmootherSpill(K, dim, need, name)
+            st_Phi, st_Pp, st_Pu = spill.arrays
+            info["smoother_spill_gb"] = need / 1e9
+        else:
+            st_Phi = np.empty((K, dim, dim))
+            st_Pp = np.empty((K, dim, dim))
+            st_Pu = np.empty((K, dim, dim))
         st_x = np.zeros((K, dim))
         st_B = np.zeros((K, 3))
     Ssub = int(cfg.covariance_substeps)
@@ -897,12 +941,17 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         if record.temp_c is not None:
             r_full = temperature_rate(t_s, record.temp_c) if rate is None else rate
             T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ends - starts).T
-        bs, Ps = rts_smooth(st_Phi, st_Pp, st_Pu, st_x, st_B)
-        Ps[:, 9:12, 9:12] += np.diag(ekf.bias_instability_var)
-        object.__setattr__(sol, "smoothed", {"gyro_bias": f_mean + bs, "sigma": np.sqrt(np.diagonal(Ps, axis1=1,
-                                                                                                   axis2=2)),
-                                             "P_gyro_bias": Ps[:, 9:12, 9:12].copy(), "temp_c": T_ep,
-                                             "temp_rate_cps": rate_ep})
+        try:
+            # the smoothed covariance takes the place of the filtered one (read before it is overwritten)
+            bs, Ps = rts_smooth(st_Phi, st_Pp, st_Pu, st_x, st_B, out=st_Pu)
+            Pb = Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
+            sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
+            sd[:, 9:12] = np.sqrt(np.diagonal(Pb, axis1=1, axis2=2))
+        finally:
+            if spill is not None:
+                spill.close()
+        object.__setattr__(sol, "smoothed", {"gyro_bias": f_mean + bs, "sigma": sd, "P_gyro_bias": Pb,
+                                             "temp_c": T_ep, "temp_rate_cps": rate_ep})
     if use_filter:
         flags, ratio = sol.nis_monitor(cfg.nis_window)
         if flags.any():

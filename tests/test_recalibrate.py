@@ -285,3 +285,25 @@ def test_a_run_starting_outside_the_calibrated_range_starts_with_that_residual()
     assert "initial_extrapolation_c" not in warm.info
     k = np.asarray(cfg.gyro_bias_temp_coeff_extrapolated)
     np.testing.assert_allclose(nav.sigma[0, 9:12] ** 2 - warm.sigma[0, 9:12] ** 2, (k * d) ** 2, rtol=0.05)
+
+
+def test_a_long_run_smooths_through_temporary_files(tmp_path, monkeypatch):
+    """Above ``smoother_memory_gb`` the smoother's stored matrices go to memory-mapped temporary files (ten hours
+    of 10 Hz fixes with 24 states would need 5 GB of memory): the same numbers, and the files are gone after."""
+    import dataclasses
+    import os
+    import tempfile
+
+    scn = _scn("land_vehicle_gnss.toml", "run.duration_s=600.0", rate=10)
+    spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
+    m = sc.calibrate(scn)[0]["rbf"]
+    traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 9)
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init, smooth=True)
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
+    monkeypatch.setattr(tempfile, "tempdir", None)
+    ram = navigate(record, aids, m, cfg)
+    disk = navigate(record, aids, m, dataclasses.replace(cfg, smoother_memory_gb=1e-4))
+    assert "smoother_spill_gb" in disk.info and "smoother_spill_gb" not in ram.info
+    for k in ("gyro_bias", "sigma", "P_gyro_bias"):
+        np.testing.assert_array_equal(disk.smoothed[k], ram.smoothed[k])
+    assert not [p for p in os.listdir(tmp_path) if p.startswith("insthermal-smoother-")]
