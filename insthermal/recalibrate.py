@@ -6,7 +6,9 @@ smoothed backward in time (:func:`insthermal.navigate.rts_smooth`), are calibrat
 (temperature, f(T) + b̂ˢ, σˢ). Per axis, the updated model is fitted on
 
 - the bench model as the prior: its prediction on a grid over its calibrated range, with a spread
-  ``prior_sigma`` (how far a bench model is trusted at another ambient), and
+  ``prior_sigma`` (how far a bench model is trusted at another ambient) — a tenth of it where no field run
+  went, so that the fit keeps the bench curve there rather than bend it to follow the field samples
+  elsewhere — and
 - the field samples, binned by temperature (the smoothed estimates are correlated in time: a bin keeps the
   σ of its samples rather than shrinking by √n), weighted by 1/σ²,
 
@@ -210,6 +212,13 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
         weights.append(1.0 / S**2)
         field_sig.append(np.median(fs.sigma, axis=0))
         span.append((float(fs.temp_c.min()), float(fs.temp_c.max())))
+    # where no field run went the bench is all there is: the fit must keep it there rather than bend the curve
+    # (at its spread ps, a field run 25–38.5 °C that agreed with the bench exactly left the recalibrated z curve
+    # 0.14 °/h off it at 20 °C)
+    seen = np.zeros(grid, dtype=bool)
+    for a, b in span:
+        seen |= (Tg >= a - bin_c) & (Tg <= b + bin_c)
+    weights[0][~seen] *= 100.0
     sig = np.min(np.array(field_sig), axis=0)
     # observed: the run knows the bias better than the prior model does, and the data taught its filter
     # something (the smoother narrows σ by 10 % or more; an unobserved axis it leaves as it is)

@@ -307,3 +307,37 @@ def test_a_long_run_smooths_through_temporary_files(tmp_path, monkeypatch):
     for k in ("gyro_bias", "sigma", "P_gyro_bias"):
         np.testing.assert_array_equal(disk.smoothed[k], ram.smoothed[k])
     assert not [p for p in os.listdir(tmp_path) if p.startswith("insthermal-smoother-")]
+
+
+def test_where_no_field_run_went_the_bench_curve_is_kept():
+    """A field run 25–38.5 °C whose samples are the truth exactly, of a unit whose bench model is right: the
+    recalibrated curve stays the bench's shape over 20–25 °C, where only the bench speaks (weighted by the prior
+    spread alone there, the fit bent the z curve 0.14 °/h off at 20 °C to follow the field samples)."""
+    from insthermal.model import ThermalBiasModel
+    from insthermal.recalibrate import FieldSamples, recalibrate
+    from insthermal.records import ThermalRecord
+    from insthermal.units import DPH_TO_RPS
+
+    def truth(T):
+        d = T - 20.0
+        return np.column_stack([0.032 * d - 0.0006 * d * d, -0.028 * d - 0.0003 * d * d + 0.2 * np.tanh(d / 8),
+                                0.04 * d + 0.0004 * d * d]) * DPH_TO_RPS
+
+    t = np.arange(7200.0)
+    Tb = 20 + 15 * (1 - np.exp(-t / 1500))
+    noise = np.random.default_rng(1).normal(0, 0.005 * DPH_TO_RPS, (t.size, 3))
+    bench = ThermalBiasModel().fit(ThermalRecord(t, Tb, truth(Tb) + noise))
+    tf = np.arange(3600.0)
+    Tf = 25 + 13.5 * (1 - np.exp(-tf / 1200))
+    fs = FieldSamples(tf, Tf, np.zeros_like(Tf), truth(Tf), np.full((tf.size, 3), 0.01 * DPH_TO_RPS), "exact",
+                      np.full(3, 0.5))
+    new = recalibrate(bench, fs)
+    T = np.linspace(20.0, 35.0, 61)
+
+    def shape_err(m):
+        e = m.predict(T) - truth(T)
+        return np.abs(e - e.mean(axis=0)).max(axis=0) / DPH_TO_RPS
+
+    assert np.all(shape_err(new) <= 1.1 * shape_err(bench)), (shape_err(new), shape_err(bench))
+    e_f = new.predict(Tf) - truth(Tf)
+    assert np.abs(e_f - e_f.mean(axis=0)).max() < 0.015 * DPH_TO_RPS  # and the field range follows the samples
