@@ -142,10 +142,19 @@ def cmd_navigate(a):
             raise ValueError("--recalibrate needs aiding (--position, --velocity, --zupt, --odometer or --nhc): the "
                              "field run's bias estimates come from the filter")
     aids = []
-    if a.position:
-        aids.append(read_position_csv(a.position, _positive(a.position_sigma, "--position-sigma")))
-    if a.velocity:
-        aids.append(read_velocity_csv(a.velocity, _positive(a.velocity_sigma, "--velocity-sigma")))
+    unused = []
+    for path, flag, given, default, reader, col in (
+            (a.position, "--position-sigma", a.position_sigma, 1.0, read_position_csv, "sigma_m"),
+            (a.velocity, "--velocity-sigma", a.velocity_sigma, 0.05, read_velocity_csv, "sigma_mps")):
+        if not path:
+            continue
+        fix = reader(path, _positive(default if given is None else given, flag))
+        per_row = fix.sigma_m if col == "sigma_m" else fix.sigma_mps
+        if given is not None and not np.allclose(per_row, given):
+            # the file's own per-row σ wins: say so rather than ignore what the user typed
+            unused.append(f"{flag} {given:g} is not used: {path} has its own {col} column")
+            print(f"warning: {unused[-1]}", file=sys.stderr)
+        aids.append(fix)
     if a.zupt:
         _positive(a.zupt_rate, "--zupt-rate")
         _positive(a.zupt_sigma, "--zupt-sigma")
@@ -208,7 +217,7 @@ def cmd_navigate(a):
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     summ = sol.summary()
-    summ["warnings"] = [str(w.message) for w in caught]
+    summ["warnings"] = unused + [str(w.message) for w in caught]
     recal = refused = None
     if a.recalibrate:
         from insthermal.recalibrate import RecalibrationError, field_samples, recalibrate

@@ -345,3 +345,23 @@ def test_aiding_files_rows_without_a_fix_are_skipped_and_named(tmp_path):
     p.write_text("time_s,latitude_deg,longitude_deg,height_m\n1,40,116,50\n,40,116,50\n")
     with pytest.raises(ValueError, match="time_s is not a number at rows 3"):
         read_position_csv(p, 0.5)
+
+
+def test_an_aiding_sigma_the_file_overrides_is_said_not_used(tmp_path, capsys):
+    """A position file with its own sigma_m column wins over --position-sigma (documented); given and different,
+    the option is named as unused on stderr and in summary.json (it used to be ignored silently)."""
+    imu = _nav_csv(tmp_path / "imu.csv", n=600)
+    pos = tmp_path / "pos.csv"
+    t = np.arange(1.0, 60.0)
+    write_columns_csv(pos, {"time_s": t, "latitude_deg": np.full(t.size, 40.0), "longitude_deg": np.full(t.size, 116.0),
+                            "height_m": np.zeros(t.size), "sigma_m": np.full(t.size, 2.0)})
+    base = ["navigate", str(imu), "--position", str(pos), "--init-rpy", "0,0,0", "--no-plots"]
+    assert main(base + ["--position-sigma", "0.3", "-o", str(tmp_path / "a")]) == 0
+    err = capsys.readouterr().err
+    assert f"--position-sigma 0.3 is not used: {pos} has its own sigma_m column" in err
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert any("--position-sigma 0.3 is not used" in w for w in s["warnings"])
+    # the same value as the file's, or none given: nothing to say
+    for extra in (["--position-sigma", "2.0"], []):
+        assert main(base + extra + ["-o", str(tmp_path / f"b{len(extra)}")]) == 0
+        assert "is not used" not in capsys.readouterr().err
