@@ -155,7 +155,8 @@ def build_parser():
     nv.add_argument("--nhc-sigma", type=float, default=0.05, help="σ of the constraints (side slip, suspension), m/s")
     nv.add_argument("--odometer", default=None, metavar="ODO.csv",
                     help="odometer speeds: time_s, speed_mps[, sigma_mps] (forward body velocity)")
-    nv.add_argument("--odometer-sigma", type=float, default=0.05, help="odometer σ where the file has none, m/s")
+    nv.add_argument("--odometer-sigma", type=float, default=None,
+                    help="odometer σ where the file has no sigma_mps column, m/s (default 0.05)")
     nv.add_argument("--position-sigma", type=float, default=None,
                     help="position σ where the file has no sigma_m column, m (default 1.0)")
     nv.add_argument("--velocity-sigma", type=float, default=None,

@@ -166,8 +166,13 @@ def cmd_navigate(a):
     if a.odometer:
         from insthermal.records import read_odometer_csv
 
-        aids.append(read_odometer_csv(a.odometer, _positive(a.odometer_sigma, "--odometer-sigma"),
-                                      _positive(a.nhc_sigma, "--nhc-sigma") if a.nhc else None))
+        given = a.odometer_sigma
+        odo = read_odometer_csv(a.odometer, _positive(0.05 if given is None else given, "--odometer-sigma"),
+                                _positive(a.nhc_sigma, "--nhc-sigma") if a.nhc else None)
+        if given is not None and not np.allclose(odo.sigma_mps[:, 0], given):
+            unused.append(f"--odometer-sigma {given:g} is not used: {a.odometer} has its own sigma_mps column")
+            print(f"warning: {unused[-1]}", file=sys.stderr)
+        aids.append(odo)
     elif a.nhc:
         from insthermal.records import BodyVelocity
 

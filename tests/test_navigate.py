@@ -365,3 +365,8 @@ def test_an_aiding_sigma_the_file_overrides_is_said_not_used(tmp_path, capsys):
     for extra in (["--position-sigma", "2.0"], []):
         assert main(base + extra + ["-o", str(tmp_path / f"b{len(extra)}")]) == 0
         assert "is not used" not in capsys.readouterr().err
+    odo = tmp_path / "odo.csv"
+    write_columns_csv(odo, {"time_s": t, "speed_mps": np.zeros(t.size), "sigma_mps": np.full(t.size, 0.2)})
+    assert main(["navigate", str(imu), "--odometer", str(odo), "--odometer-sigma", "0.05", "--init-rpy", "0,0,0",
+                 "--init-llh", "40,116,0", "--no-plots", "-o", str(tmp_path / "c")]) == 0
+    assert f"--odometer-sigma 0.05 is not used: {odo} has its own sigma_mps column" in capsys.readouterr().err
