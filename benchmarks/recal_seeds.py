@@ -6,7 +6,8 @@ the free-inertial ``rbf`` and filtered ``rbf+ekf`` yaw RMS; then how many seeds 
 axis" and "≥ 10× against no compensation on every axis". A field run refused by its consistency check (the
 NIS monitor false-alarms on ~1 % of runs) is counted as such.
 
-Run: ``python benchmarks/recal_seeds.py [SEED ...]`` (default 11 12 14 … 21).
+Run: ``python benchmarks/recal_seeds.py [--aid-rate HZ] [SEED ...]`` (default 11 12 14 … 21; GNSS at the
+scenario's 1 Hz unless ``--aid-rate``).
 """
 
 import sys
@@ -17,12 +18,13 @@ import numpy as np
 from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrides
 
 
-def main(seeds):
+def main(seeds, aid_rate=None):
     two, ten, refused = [], [], []
+    extra = [f"aiding.rate_hz={aid_rate}"] if aid_rate else []
     print("seed  bench x/y/z        recalibrated x/y/z   ratio x/y/z       rbf yaw  rbf+ekf yaw  (arcmin)")
     for seed in seeds:
         scn = with_overrides(load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=20),
-                             ["thermal.ambient_c=25.0", f"run.seed={seed}", "calibration.field_runs=1"])
+                             ["thermal.ambient_c=25.0", f"run.seed={seed}", "calibration.field_runs=1", *extra])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             s = run_scenario(scn).summary()
@@ -43,4 +45,8 @@ def main(seeds):
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [11, 12, 14, 15, 16, 17, 18, 19, 20, 21])
+    args = sys.argv[1:]
+    rate = None
+    if args[:1] == ["--aid-rate"]:
+        rate, args = float(args[1]), args[2:]
+    main([int(a) for a in args] or [11, 12, 14, 15, 16, 17, 18, 19, 20, 21], rate)
