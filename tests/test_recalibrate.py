@@ -35,20 +35,29 @@ def test_one_field_run_lifts_the_drift_reduction(land):
     red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
     # x and y: at least 2× the bench model's reduction on the test run and 10× against none (the filter is told
     # that outside the bench model's calibrated range, 20–34.9 °C here, the residual moves with the whole
-    # slope); z is never worse: the turns observe the vertical bias only weakly, and beyond the range its
-    # smoothed estimate lags the truth by up to 0.16 °/h (2σ) at the hot end of the run, where the smoother
-    # has no future to use
+    # slope); z gains less (1.5×, 1.2× before the fit kept the bench curve where no field run went): the turns
+    # observe the vertical bias only weakly at 1 Hz, and beyond the range its smoothed estimate lags the truth
+    # by up to 0.16 °/h (2σ) at the hot end of the run, where the smoother has no future to use
     assert np.all(red[:2] >= 2 * bench[:2]) and np.all(red[:2] >= 10.0), (red, bench)
-    assert red[2] >= 0.95 * bench[2]
+    assert red[2] >= 1.3 * bench[2], (red, bench)
     prov = land.rbf["model"].report["recalibration"]
     assert len(prov["field_runs"]) == 1 and {"x", "y"} <= set(prov["field_runs"][0]["axes_updated"])
     assert prov["field_runs"][0]["temperature_c"][1] > 35.0
 
 
+def test_with_5_hz_fixes_one_field_run_meets_both_targets_on_every_axis():
+    """The same field run with GNSS at 5 Hz (five times the velocity fixes): ≥ 2× the bench's drift reduction
+    and ≥ 10× against none on every axis, z included (30 / 35 / 15× against the bench's 3.1 / 2.8 / 2.7×;
+    10 of 11 seeds meet the first, 7 of 11 the second: ``benchmarks/recal_seeds.py --aid-rate 5``)."""
+    s = run_scenario(_scn("land_vehicle_gnss.toml", "calibration.field_runs=1", "aiding.rate_hz=5.0")).summary()["rbf"]
+    red, bench = np.array(list(s["drift_reduction"].values())), np.array(list(s["bench_drift_reduction"].values()))
+    assert np.all(red >= 2 * bench) and np.all(red >= 10.0), (red, bench)
+
+
 def test_rbf_ekf_attitude_improves_with_the_recalibrated_model(land):
     """rbf+ekf on every axis; and free-inertial rbf in yaw, which integrates the z residual's *level*: the
     recalibrated level is the field run's (with the bench level kept, the test run's z residual averaged
-    −0.034 °/h and the yaw went 1.89′ → 2.62′; now 0.80′)."""
+    −0.034 °/h and the yaw went 1.89′ → 2.62′; now 0.66′)."""
     base = run_scenario(_scn("land_vehicle_gnss.toml")).summary()
     new = land.summary()
     for a in ("roll", "pitch", "yaw"):
