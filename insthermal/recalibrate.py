@@ -106,8 +106,8 @@ def field_samples(sol, skip_s=30.0, name=None):
 
 
 def check_field_run(bench, temp_c=None, bin_c=0.25, name="field run"):
-    """What can be told before a field run is navigated: the prior is a temperature-input model, and the record's
-    temperature spans at least three bins.
+    """What can be told before a field run is navigated: the prior is a temperature-input model with a
+    well-formed recalibration provenance, and the record's temperature spans at least three bins.
 
     Parameters
     ----------
@@ -121,7 +121,13 @@ def check_field_run(bench, temp_c=None, bin_c=0.25, name="field run"):
     ------
     RecalibrationError
     """
-    models, _ = _axis_models(bench)
+    models, report = _axis_models(bench)
+    prev = report.get("recalibration", {})
+    if not (isinstance(prev, dict) and isinstance(prev.get("field_runs", []), list)
+            and all(isinstance(r, dict) for r in prev.get("field_runs", []))):
+        # the count of earlier field runs weighs the level: a hand-edited provenance must not skew it silently
+        raise RecalibrationError("the prior model's report['recalibration'] is malformed (field_runs must be a list "
+                                 "of runs): was the model file edited?")
     for i, m in enumerate(models):
         if m is not None and m.uses_rate:
             raise RecalibrationError(f"axis {'xyz'[i]}: recalibration of a temperature-rate model is not supported")

@@ -247,6 +247,8 @@ def test_field_run_checks_before_the_run():
         check_field_run(ThermalBiasModel(inputs="temperature+rate").fit(rec), T)
     with pytest.raises(RecalibrationError, match="compensates no axis"):
         check_field_run(SelectedModel([None, None, None], {}), T)
+    with pytest.raises(RecalibrationError, match="malformed"):
+        check_field_run(SelectedModel([m, m, m], {"recalibration": {"field_runs": "abc"}}), T)
 
 
 def test_outside_the_calibrated_range_the_filter_is_told_the_whole_slope():
