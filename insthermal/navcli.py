@@ -138,22 +138,22 @@ def cmd_navigate(a):
         from insthermal.recalibrate import check_field_run
 
         check_field_run(model, rec.temp_c, name=str(a.record))
-        if not (a.position or a.velocity or a.zupt or a.odometer or a.nhc):
-            raise ValueError("--recalibrate needs aiding (--position, --velocity, --zupt, --odometer or --nhc): the "
-                             "field run's bias estimates come from the filter")
     aids = []
     unused = []
+
+    def file_sigma(flag, given, per_row, path, col):
+        # the file's own per-row σ wins over the option: say so rather than ignore what the user typed
+        if given is not None and not np.allclose(per_row, given):
+            unused.append(f"{flag} {given:g} is not used: {path} has its own {col} column")
+            print(f"warning: {unused[-1]}", file=sys.stderr)
+
     for path, flag, given, default, reader, col in (
             (a.position, "--position-sigma", a.position_sigma, 1.0, read_position_csv, "sigma_m"),
             (a.velocity, "--velocity-sigma", a.velocity_sigma, 0.05, read_velocity_csv, "sigma_mps")):
         if not path:
             continue
         fix = reader(path, _positive(default if given is None else given, flag))
-        per_row = fix.sigma_m if col == "sigma_m" else fix.sigma_mps
-        if given is not None and not np.allclose(per_row, given):
-            # the file's own per-row σ wins: say so rather than ignore what the user typed
-            unused.append(f"{flag} {given:g} is not used: {path} has its own {col} column")
-            print(f"warning: {unused[-1]}", file=sys.stderr)
+        file_sigma(flag, given, getattr(fix, col), path, col)
         aids.append(fix)
     if a.zupt:
         _positive(a.zupt_rate, "--zupt-rate")
@@ -169,9 +169,7 @@ def cmd_navigate(a):
         given = a.odometer_sigma
         odo = read_odometer_csv(a.odometer, _positive(0.05 if given is None else given, "--odometer-sigma"),
                                 _positive(a.nhc_sigma, "--nhc-sigma") if a.nhc else None)
-        if given is not None and not np.allclose(odo.sigma_mps[:, 0], given):
-            unused.append(f"--odometer-sigma {given:g} is not used: {a.odometer} has its own sigma_mps column")
-            print(f"warning: {unused[-1]}", file=sys.stderr)
+        file_sigma("--odometer-sigma", given, odo.sigma_mps[:, 0], a.odometer, "sigma_mps")
         aids.append(odo)
     elif a.nhc:
         from insthermal.records import BodyVelocity
@@ -179,6 +177,9 @@ def cmd_navigate(a):
         step = _positive(a.output_interval_s, "--output-interval-s")
         t_c = np.arange(rec.t0_s + step, rec.t_s[-1] + 1e-9, step)
         aids.append(BodyVelocity.constraints(t_c, _positive(a.nhc_sigma, "--nhc-sigma"), name="NHC"))
+    if a.recalibrate and not aids:
+        raise ValueError("--recalibrate needs aiding (--position, --velocity, --zupt, --odometer or --nhc): the "
+                         "field run's bias estimates come from the filter")
     init_llh = None
     if a.init_llh:
         la, lo, h = _triple(a.init_llh, "--init-llh")

@@ -136,9 +136,7 @@ def check_field_run(bench, temp_c=None, bin_c=0.25, name="field run"):
     if temp_c is not None:
         T = np.asarray(temp_c, dtype=float)
         T = T[np.isfinite(T)]
-        lo = math.floor(T.min() / bin_c) * bin_c if T.size else 0.0
-        nb = np.unique(np.floor((T - lo) / bin_c)).size if T.size else 0
-        if nb < 3:
+        if (np.unique(_bin_index(T, bin_c)).size if T.size else 0) < 3:
             raise RecalibrationError(f"{name}: its temperature spans {np.ptp(T) if T.size else 0.0:.2f} °C, less "
                                      f"than three {bin_c:g} °C bins: it cannot teach the model a shape")
 
@@ -151,10 +149,15 @@ def _axis_models(model):
     return [model] * 3, {}
 
 
+def _bin_index(temp_c, width_c):
+    """The temperature bin of each sample (N,) → (N,) int, bins of ``width_c`` on a grid of its multiples."""
+    lo = math.floor(temp_c.min() / width_c) * width_c
+    return np.floor((temp_c - lo) / width_c).astype(int)
+
+
 def _bins(fs, width_c):
     """Temperature bins of the field samples: mean temperature, σ-weighted bias, typical σ (not /√n)."""
-    lo = math.floor(fs.temp_c.min() / width_c) * width_c
-    k = np.floor((fs.temp_c - lo) / width_c).astype(int)
+    k = _bin_index(fs.temp_c, width_c)
     T, B, S = [], [], []
     for b in np.unique(k):
         m = k == b

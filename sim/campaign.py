@@ -309,7 +309,7 @@ def write_records(res: ScenarioResult, outdir):
     opts = (f"--init-llh={llh} --init-rpy={r0} --init-vel={v0} --output-interval-s {1.0 / aid['rate_hz']!r}")
     lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
     if r.get("field_runs"):
-        r["bench_model"].save(d / "model_rbf_bench.json")
+        res.rbf["bench_model"].save(d / "model_rbf_bench.json")
         lines += ["# field recalibration: each field run (same trajectory, test ambient, its own seed) updates the",
                   "# model in turn, from the bench fit; model_rbf.json, which the variants below use, is the last one"]
         prior = "model_rbf_bench.json"
@@ -318,9 +318,8 @@ def write_records(res: ScenarioResult, outdir):
             sub.mkdir()
             ff = _write_run(sub, fr["imu"], fr["aiding"])
             out = f"model_rbf_field_{j}.json"
-            cmd = (f"insthermal navigate field_{j}/imu.csv {opts} -m {prior}"
-                   + "".join(f" --{k} field_{j}/{fn}" for k, fn in ff.items()) + f" --vertical {aid['vertical']} "
-                   + " ".join(_ekf_flags(fr["info"])) + f" --recalibrate {out} -o nav_field_{j}")
+            cmd = (_navigate_line(f"field_{j}/imu.csv", opts, prior, {k: f"field_{j}/{fn}" for k, fn in ff.items()},
+                                  aid["vertical"], fr["info"]) + f" --recalibrate {out} -o nav_field_{j}")
             if fr["refused"]:
                 lines += [f"# {fr['name']} was refused ({fr['refused']}); the next run starts from {prior}",
                           f"# {cmd}"]
@@ -329,17 +328,22 @@ def write_records(res: ScenarioResult, outdir):
                 prior = out
         lines.append("")
     for v in scn["compensation"]["variants"]:
-        cmd = f"insthermal navigate imu.csv {opts}"
-        if v.startswith("rbf"):
-            cmd += f" -m model_{'rbf_rate' if 'rate' in v else 'rbf'}.json"
-        if v.endswith("ekf"):
-            cmd += "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {aid['vertical']}"
-            cmd += " " + " ".join(_ekf_flags(res.variants[v].solution.info))
-        else:
-            cmd += " --vertical hold"
+        model = f"model_{'rbf_rate' if 'rate' in v else 'rbf'}.json" if v.startswith("rbf") else None
+        cmd = (_navigate_line("imu.csv", opts, model, files, aid["vertical"], res.variants[v].solution.info)
+               if v.endswith("ekf") else _navigate_line("imu.csv", opts, model))
         lines.append(f"{cmd} -o nav_{v.replace('+', '_')}")
         lines.append(f"insthermal compare nav_{v.replace('+', '_')}/solution.csv truth.csv")
     (d / "commands.txt").write_text("\n".join(lines) + "\n")
+
+
+def _navigate_line(imu, opts, model=None, files=None, vertical=None, info=None):
+    """``insthermal navigate`` with the initial state ``opts``, the model, and — for a filtered run — the aiding
+    ``files`` ({option: path}), the vertical channel and the filter tuning of ``info``; free inertial otherwise."""
+    cmd = f"insthermal navigate {imu} {opts}" + (f" -m {model}" if model else "")
+    if info is None:
+        return cmd + " --vertical hold"
+    return (cmd + "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {vertical} "
+            + " ".join(_ekf_flags(info)))
 
 
 def _ekf_flags(info):

@@ -680,14 +680,13 @@ def _field_recalibration(scn, spec, tparams, bench):
     Returns
     -------
     model : the recalibrated model (the bench model if every run was refused)
-    refused : list of str
     runs : list of dict
         Per field run, what its lab records are written from: ``name``, ``imu`` (NavRecord), ``aiding``, the
         filter's ``info`` (its EKFConfig and NavConfig) and ``refused`` (the reason, or None).
     """
     from insthermal.recalibrate import RecalibrationError, field_samples, recalibrate
 
-    model, refused, runs = bench, [], []
+    model, runs = bench, []
     for j in range(scn["calibration"]["field_runs"]):
         seed = scn["run"]["seed"] + 1000 + j
         traj, sol, reading, record, truth, aids, init = _world(scn, spec, tparams, seed)
@@ -705,10 +704,9 @@ def _field_recalibration(scn, spec, tparams, bench):
         except RecalibrationError as e:
             # (the NIS monitor's windows false-alarm on about 1 % of consistent runs: seed 1013 of the land
             # scenario at 25 °C is one — it used to end the whole scenario)
-            refused.append(str(e))
             run["refused"] = str(e)
             warnings.warn(f"{scn.name}: {e}; the model is not updated by it", NavigationWarning, stacklevel=3)
-    return model, refused, runs
+    return model, runs
 
 
 def run_scenario(scn: Scenario, progress=None):
@@ -735,7 +733,7 @@ def run_scenario(scn: Scenario, progress=None):
     bench, field_runs = None, []
     if models.get("rbf") is not None and scn["calibration"]["field_runs"]:
         bench = models["rbf"]
-        models["rbf"], refused, field_runs = _field_recalibration(scn, spec, tparams, bench)
+        models["rbf"], field_runs = _field_recalibration(scn, spec, tparams, bench)
         tick("field recalibration")
     results = {}
     for v in variants:
@@ -783,7 +781,8 @@ def run_scenario(scn: Scenario, progress=None):
                     if bench is not None:
                         fb = bench.predict(np.interp(any_res.t_s, t_T, T), any_res.t_s) / DPH_TO_RPS
                         rbf.update(bench_drift_reduction=drift_reduction(any_res.t_s, b_true, b_true - fb, 60.0),
-                                   bench_model=bench, field_runs_refused=refused)
+                                   bench_model=bench,
+                                   field_runs_refused=[r["refused"] for r in field_runs if r["refused"]])
                 else:
                     rbf.update(rate_train_nmse=m.train_nmse_, rate_drift_reduction=red, rate_model=m)
     thermal = {"t_s": sol.t_s, "coil_c": sol.coil_c, "housing_c": sol.housing_c,
@@ -791,4 +790,4 @@ def run_scenario(scn: Scenario, progress=None):
     return ScenarioResult(scn, results, rbf, thermal,
                           records={"imu": record, "aiding": aids, "truth": truth, "trajectory": traj,
                                    "models": models, "calibration": cal_lab, "reading": reading,
-                                   "bench_model": bench, "field_runs": field_runs})
+                                   "field_runs": field_runs})
