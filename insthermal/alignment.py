@@ -111,7 +111,7 @@ def find_still_spans(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel_
     spans = []
     for j, e in zip(edges[::2], edges[1::2], strict=True):
         a, b = j + 1, e  # seconds [a, b): transitions j..e-1 quiet join seconds j..e; drop the end seconds
-        a, b = (j, e + 1) if a == 0 or e + 1 - j < 4 else (a, b)
+        a, b = (j, e + 1) if j == 0 or e + 1 - j < 4 else (a, b)
         while b - a >= 2:
             if (np.abs(wb[a:b] - wb[a:b].mean(axis=0)).max() <= lw
                     and np.abs(fb[a:b] - fb[a:b].mean(axis=0)).max() <= lf):
@@ -123,8 +123,19 @@ def find_still_spans(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel_
     return np.asarray(spans, dtype=float).reshape(-1, 2)
 
 
-def find_still_window(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel_dev_mps2=0.1, min_s=2.0):
-    """The longest still span (:func:`find_still_spans`): the alignment window of ``--align auto``.
+def find_still_window(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel_dev_mps2=0.1, min_s=2.0,
+                      moving_s=None):
+    """The alignment window of ``--align auto``: the earliest still span (:func:`find_still_spans`) at least half
+    as long as the longest (the navigation starts at the window, so an early one loses least of the record, and
+    half the length costs a gyrocompass √2 in heading noise at most).
+
+    Parameters
+    ----------
+    record, thermal_bias, max_rate_dev_dps, max_accel_dev_mps2, min_s
+        As :func:`find_still_spans`.
+    moving_s : ndarray, shape (M,), optional
+        Times (s) at which the aiding shows the unit moving: a span holding one is not still (a vehicle cruising
+        straight at a constant speed looks still to its IMU).
 
     Returns
     -------
@@ -136,11 +147,19 @@ def find_still_window(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel
         If no still span of ``min_s`` exists.
     """
     sp = find_still_spans(record, thermal_bias, max_rate_dev_dps, max_accel_dev_mps2, min_s)
+    n_imu = sp.shape[0]
+    if moving_s is not None and np.size(moving_s) and sp.shape[0]:
+        m = np.sort(np.asarray(moving_s, dtype=float))
+        # a span (a, b] holding a moving time
+        hit = np.searchsorted(m, sp[:, 1], side="right") > np.searchsorted(m, sp[:, 0], side="right")
+        sp = sp[~hit]
     if sp.shape[0] == 0:
+        moving = (f"; {n_imu} still to the IMU, but the aiding shows the unit moving in each" if n_imu else "")
         raise ValueError(f"{record.name}: no still window of {min_s:g} s or more (1 s means within "
-                         f"{max_rate_dev_dps:g} deg/s and {max_accel_dev_mps2:g} m/s²); give --init-rpy or "
-                         "--align START:END")
-    i = int(np.argmax(sp[:, 1] - sp[:, 0]))
+                         f"{max_rate_dev_dps:g} deg/s and {max_accel_dev_mps2:g} m/s²{moving}); give --init-rpy "
+                         "or --align START:END")
+    length = sp[:, 1] - sp[:, 0]
+    i = int(np.flatnonzero(length >= 0.5 * length.max())[0])
     return float(sp[i, 0]), float(sp[i, 1])
 
 

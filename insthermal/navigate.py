@@ -128,6 +128,71 @@ def _epoch_means(rows, counts):
                             range(rows.shape[1])]) / counts[:, None]
 
 
+_STILL_MPS = 0.2  # a speed above this (and the fixes' own 3σ) in an alignment window is motion
+
+
+def _moving_times(aids):
+    """The times at which velocity fixes, or successive position fixes, show the unit moving."""
+    from insthermal.earth import radii
+
+    out = []
+    for a in aids:
+        if isinstance(a, VelocityFixes):
+            speed = np.linalg.norm(a.v_n, axis=1)
+            out.append(a.t_s[speed > _STILL_MPS + 3.0 * np.linalg.norm(a.sigma_mps, axis=1)])
+        elif isinstance(a, PositionFixes) and a.t_s.size > 1:
+            rn, re = np.array([radii(float(x)) for x in a.llh[1:, 0]]).reshape(-1, 2).T
+            d = np.column_stack([np.diff(a.llh[:, 0]) * (rn + a.llh[1:, 2]),
+                                 np.diff(a.llh[:, 1]) * (re + a.llh[1:, 2]) * np.cos(a.llh[1:, 0]),
+                                 np.diff(a.llh[:, 2])])
+            dt = np.diff(a.t_s)
+            noise = 3.0 * np.sqrt(2.0) * np.linalg.norm(a.sigma_m[1:], axis=1)
+            out.append(a.t_s[1:][np.linalg.norm(d, axis=1) > _STILL_MPS * dt + noise])
+    return np.concatenate(out) if out else None
+
+
+def _start_at_alignment(record, aids, model, cfg, info):
+    """The record from its alignment window on: the attitude a window finds is the unit's there, and a vehicle may
+    have turned before it (``--align auto`` or ``START:END`` later than the record's start)."""
+    from insthermal.alignment import find_still_window
+
+    win = cfg.align_window_s
+    if cfg.init_rpy is not None or win is None:
+        return record, cfg
+    if isinstance(win, str):  # 'auto'
+        f = None
+        if model is not None:
+            rate = (temperature_rate(record.t_s, record.temp_c) if getattr(model, "uses_rate", False) else None)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ExtrapolationWarning)
+                f = model.predict(record.temp_c, record.t_s, rate)
+        win = find_still_window(record, f, cfg.align_max_rate_dps, cfg.align_max_accel_mps2,
+                                moving_s=_moving_times(aids))
+        cfg = dataclasses.replace(cfg, align_window_s=win)
+    else:
+        moving = _moving_times(aids)
+        inside = [] if moving is None else moving[(moving > win[0]) & (moving <= win[1])]
+        if len(inside):
+            raise ValueError(f"{record.name}: the alignment window {win[0]:g}–{win[1]:g} s is not still: the aiding "
+                             f"shows the unit moving at t = {inside[0]:.3f} s (a vehicle cruising straight looks "
+                             "still to its IMU); give another --align window or --init-rpy")
+    start = float(win[0])
+    if start <= record.t0_s + 0.5 * record.dt:
+        return record, cfg
+    keep = record.t_s > start + 1e-9 * max(1.0, abs(start))
+    if np.count_nonzero(keep) < 2:
+        raise ValueError(f"{record.name}: the alignment window starts at {start:.3f} s, after the record's end "
+                         f"({record.t_s[-1]:.3f} s)")
+    warnings.warn(f"{record.name}: the alignment window is {start:.3f}–{float(win[1]):.3f} s: the solution starts "
+                  f"at {start:.3f} s (the {start - record.t0_s:.1f} s before it are not navigated: the unit's "
+                  "attitude there is not known)", NavigationWarning, stacklevel=3)
+    sub = NavRecord(record.t_s[keep], record.dtheta[keep], record.dv[keep],
+                    None if record.temp_c is None else record.temp_c[keep], dt=record.dt, name=record.name,
+                    max_gap=record.max_gap)
+    info["solution_start_s"] = info["t0_s"] = sub.t0_s
+    return sub, cfg
+
+
 def _align(record, model, rate, llh0, cfg, info):
     """Static coarse alignment on the configured window (the first ``align_s``, a given span, or the longest still
     span found), the thermal prediction removed first; ``init_heading`` replaces gyrocompassing."""
@@ -190,6 +255,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
     info = {"name": record.name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": record.t0_s,
             "nis_window": cfg.nis_window, "nav_config": cfg}
+    record, cfg = _start_at_alignment(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
     s, ekf, ekf_cfg, p0_extra = _initial_state(record, ep, model, th, cfg, use_filter, info)

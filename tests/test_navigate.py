@@ -370,3 +370,43 @@ def test_an_aiding_sigma_the_file_overrides_is_said_not_used(tmp_path, capsys):
     assert main(["navigate", str(imu), "--odometer", str(odo), "--odometer-sigma", "0.05", "--init-rpy", "0,0,0",
                  "--init-llh", "40,116,0", "--no-plots", "-o", str(tmp_path / "c")]) == 0
     assert f"--odometer-sigma 0.05 is not used: {odo} has its own sigma_mps column" in capsys.readouterr().err
+
+
+def _gnss_run(segments, dur, seed=4):
+    traj = tj.manoeuvre(segments, dur, 20, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=seed))
+    aids = make_aiding(traj, truth, "gnss", 0.5, seed, velocity_sigma=0.05)
+    llh = (float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0]))
+    return traj, rec, truth, aids, llh
+
+
+def test_a_later_alignment_window_starts_the_solution_there():
+    """Still, a 90° turn in place, still again: ``--align auto`` takes the longer later window, and the navigation
+    starts there with the heading the window found (applied at the record's start it would be 90° off)."""
+    segs = (tj.Segment("hold", 20.0), tj.Segment("rotate", 20.0, 90.0, axis="yaw"), tj.Segment("hold", 80.0))
+    traj, rec, truth, aids, llh = _gnss_run(segs, 120.0)
+    with pytest.warns(NavigationWarning, match="the solution starts at"):
+        sol = navigate(rec, aids, None, NavConfig(init_llh=llh, align_window_s="auto"))
+    start = sol.info["alignment"]["span_s"][0]
+    assert 40.0 <= start <= 42.0 and sol.info["solution_start_s"] == pytest.approx(start)
+    assert sol.t_s[0] > start
+    err = judge(sol, traj, type(truth)(truth.idx[truth.idx * traj.dt > start], *(
+        x[truth.idx * traj.dt > start] for x in (truth.gyro_bias, truth.gyro_thermal))))
+    # the heading gyrocompassing gives there, not the 90° of the turn: off by the east bias over the horizontal
+    # earth rate (this unit's uncompensated thermal bias at 20 °C, 2.3°), to its noise (3σ)
+    from insthermal.rotation import quat_to_dcm
+
+    i = int(np.searchsorted(truth.idx * traj.dt, 80.0))
+    eps_e = (quat_to_dcm(traj.q_nb[truth.idx[i]]) @ truth.gyro_bias[i])[1]
+    expected = math.degrees(eps_e / (earth.OMEGA_IE * math.cos(math.radians(40.0))))
+    assert abs(expected) > 1.0
+    assert abs(abs(math.degrees(err.att_err[0, 2])) - abs(expected)) < 3 * sol.info["alignment"]["heading_noise_deg"]
+
+
+def test_a_cruise_is_not_an_alignment_window():
+    """A vehicle at a constant speed in a straight line looks still to its IMU: the GNSS velocity says it is not."""
+    traj, rec, truth, aids, llh = _gnss_run(tj.LAND_VEHICLE[:3], 130.0)
+    with pytest.raises(ValueError, match="not still: the aiding shows the unit moving"):
+        navigate(rec, aids, None, NavConfig(init_llh=llh, align_window_s=(75.0, 125.0)))
+    sol = navigate(rec, aids, None, NavConfig(init_llh=llh, align_window_s="auto"))
+    assert sol.info["alignment"]["span_s"][1] <= 60.0 and "solution_start_s" not in sol.info
