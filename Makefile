@@ -19,9 +19,10 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check insthermal sim tests benchmarks tools
 
-# the notebooks run top to bottom in their fast mode (INSTHERMAL_FAST=1), under nbmake
+# the tests (one line per file, with its progress), then the notebooks top to bottom in their fast mode
+# (INSTHERMAL_FAST=1) under nbmake: about 7 min on 2 cores
 test: $(STAMP) lint
-	INSTHERMAL_FAST=1 $(BIN)/python -m pytest -q tests --nbmake notebooks
+	INSTHERMAL_FAST=1 $(BIN)/python -m pytest tests --nbmake notebooks
 
 notebooks: $(STAMP)
 	$(BIN)/python tools/make_notebooks.py

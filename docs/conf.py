@@ -26,8 +26,13 @@ nb_execution_timeout = 900
 nb_execution_raise_on_error = True
 nb_execution_show_tb = True
 exclude_patterns = ["_build", "**.ipynb_checkpoints"]
-html_theme = "alabaster"
+# the scientific-Python ecosystem's theme (numpy, scipy, pandas); wide enough for usage lines and code cells
+html_theme = "pydata_sphinx_theme"
+html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2, "secondary_sidebar_items": ["page-toc"]}
 html_static_path = []
+copyright = "insthermal developers"
+# options are printed as typed: no "--" turned into an en-dash, no curly quotes
+smartquotes = False
 # napoleon turns "t_s : ndarray" into fields whose names several classes share: not a broken reference
 suppress_warnings = ["myst.header", "ref.python"]
 # cross-references to names outside the project are not errors

@@ -56,6 +56,18 @@ def _read(path, a):
                            temperature_unit=a.temperature_unit, time_format=a.time_format)
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Help that stands alone: each default printed once (not where the help already says it, nor for a flag or an
+    option without one), and the epilog's examples kept as laid out."""
+
+    def _get_help_string(self, action):
+        h = action.help or ""
+        if ("default" in h.lower() or action.default in (None, False, argparse.SUPPRESS)
+                or action.nargs == 0 or not action.option_strings):
+            return h
+        return h + " (default: %(default)s)"
+
+
 def build_parser():
     """The argparse parser of the ``insthermal`` command."""
     from insthermal import __version__
@@ -64,19 +76,24 @@ def build_parser():
                                 "filter-integrated INS. Units at the edges: deg/h, deg, °C, s; SI inside.")
     p.add_argument("--version", action="version", version=f"insthermal {__version__}")
     sub = p.add_subparsers(dest="cmd", required=True)
-    D = argparse.ArgumentDefaultsHelpFormatter
+    D = HelpFormatter
 
     f = sub.add_parser("fit", help="fit a thermal bias model on one or more records", formatter_class=D,
                        epilog="examples: insthermal fit warmup_20C.csv -o fog.json   (the paper's network)\n"
                               "          insthermal fit a.csv b.csv -o fog.json --select auto")
-    f.add_argument("records", nargs="+", metavar="RECORD.csv")
-    f.add_argument("-o", "--output", required=True, metavar="MODEL.json")
-    f.add_argument("--method", choices=("uniform", "ols"), default="uniform")
+    f.add_argument("records", nargs="+", metavar="RECORD.csv",
+                   help="thermal records (time_s, temperature_c, gyro_x, gyro_y, gyro_z); several = separate runs "
+                        "fitted together, one level each")
+    f.add_argument("-o", "--output", required=True, metavar="MODEL.json", help="the model file to write (JSON)")
+    f.add_argument("--method", choices=("uniform", "ols"), default="uniform",
+                   help="centres evenly spread over the temperature range (the paper), or chosen by orthogonal least "
+                        "squares (Chen–Cowan–Grant) up to --rho")
     f.add_argument("--centers", type=int, default=4, help="centres for --method uniform (paper: 4)")
     f.add_argument("--width", type=float, default=None, help="Gaussian width, normalised input units")
     f.add_argument("--rho", type=float, default=0.01, help="OLS tolerance on 1 − Σ err")
     f.add_argument("--max-centers", type=int, default=30, help="OLS cap on centres")
-    f.add_argument("--inputs", choices=INPUTS, default="temperature")
+    f.add_argument("--inputs", choices=INPUTS, default="temperature",
+                   help="network inputs: temperature alone (the paper), or with its rate (heating/cooling hysteresis)")
     f.add_argument("--affine", action="store_true", help="affine tail: extrapolate linearly")
     f.add_argument("--extrapolation", choices=("clamp", "linear", "network"), default="clamp",
                    help="outside the calibrated range: hold the edge value, continue the edge tangent, or "
@@ -103,17 +120,18 @@ def build_parser():
 
     c = sub.add_parser("compensate", help="write a compensated copy of a record", formatter_class=D,
                        epilog="example: insthermal compensate run.csv -m fog.json -o run_comp.csv")
-    c.add_argument("record", metavar="RECORD.csv")
-    c.add_argument("-m", "--model", required=True, metavar="MODEL.json")
-    c.add_argument("-o", "--output", required=True, metavar="OUT.csv")
+    c.add_argument("record", metavar="RECORD.csv", help="the thermal record to compensate")
+    c.add_argument("-m", "--model", required=True, metavar="MODEL.json", help="the model file (insthermal fit)")
+    c.add_argument("-o", "--output", required=True, metavar="OUT.csv",
+                   help="the compensated copy: every row and column kept, bias_x/y/z and extrapolated added")
     c.add_argument("--force", action="store_true",
                    help="compensate a record that already carries bias_x/y/z (its bias columns are replaced)")
     _add_read_opts(c)
 
     e = sub.add_parser("evaluate", help="drift before/after compensation on a record", formatter_class=D,
                        epilog="example: insthermal evaluate warmup_25C.csv -m fog.json --json")
-    e.add_argument("record", metavar="RECORD.csv")
-    e.add_argument("-m", "--model", required=True, metavar="MODEL.json")
+    e.add_argument("record", metavar="RECORD.csv", help="a thermal record the model was not fitted on")
+    e.add_argument("-m", "--model", required=True, metavar="MODEL.json", help="the model file (insthermal fit)")
     e.add_argument("--window-s", type=float, default=60.0, help="averaging window of the drift figures, s")
     e.add_argument("--json", action="store_true", help="machine-readable output")
     e.add_argument("--plot", default=None, metavar="DIR",
@@ -126,10 +144,12 @@ def build_parser():
                         epilog="examples: insthermal simulate land_vehicle_gnss -o out\n"
                                "          insthermal simulate my.toml -o out --set run.duration_s=600 "
                                "--set imu.grade=tactical\n          insthermal scenarios   (the shipped ones)")
-    sm.add_argument("scenario", metavar="SCENARIO.toml|NAME")
+    sm.add_argument("scenario", metavar="SCENARIO.toml|NAME",
+                    help="a scenario file, or the name of a shipped one (insthermal scenarios)")
     sm.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="override a scenario key (TOML value syntax; validated like the file); repeatable")
-    sm.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    sm.add_argument("-o", "--output", required=True, metavar="OUTDIR",
+                    help="output directory: summary.json, series CSVs, figures (and records/ with --records)")
     sm.add_argument("--records", action="store_true",
                     help="also write the test run as files (OUTDIR/records: imu.csv, aiding, truth.csv, calibration "
                          "record, model) that `insthermal navigate` reproduces the variants from")
@@ -140,8 +160,11 @@ def build_parser():
     add_navigate_parser(sub, _add_lab_opts)
 
     cp = sub.add_parser("compare", help="error statistics of a solution against a reference (truth) solution")
-    cp.add_argument("solution", metavar="SOLUTION.csv")
-    cp.add_argument("truth", metavar="TRUTH.csv")
+    cp.add_argument("solution", metavar="SOLUTION.csv", help="a navigate solution (solution.csv)")
+    cp.add_argument("truth", metavar="TRUTH.csv",
+                    help="the reference: time_s, latitude_deg, longitude_deg, height_m, roll_deg, pitch_deg, yaw_deg "
+                         "(and, to judge the biases, gyro_bias_x_dph, gyro_bias_y_dph, gyro_bias_z_dph); a "
+                         "simulation's truth.csv has them")
     cp.add_argument("--json", action="store_true", help="machine-readable output")
 
     sub.add_parser("scenarios", help="list the shipped scenarios")
@@ -149,7 +172,8 @@ def build_parser():
     im.add_argument("name", nargs="?", default=None, help="print this one as TOML (a start for your own file)")
 
     d = sub.add_parser("demo", help="the main job: the default scenario end to end", formatter_class=D)
-    d.add_argument("-o", "--output", default="insthermal-out", metavar="OUTDIR")
+    d.add_argument("-o", "--output", default="insthermal-out", metavar="OUTDIR",
+                   help="output directory: summary.json, series CSVs and figures")
     d.add_argument("--paper", action="store_true", help="print the paper reproduction table instead")
     d.add_argument("--seed", type=int, default=None, help="override the scenario seed")
     _add_campaign_opts(d)
@@ -494,12 +518,20 @@ def _cmd_simulate(a):
 
 
 def _cmd_scenarios(a):
+    import textwrap
+
     from sim.scenario import SCENARIO_DIR
 
     for p in sorted(SCENARIO_DIR.glob("*.toml")):
-        first = next((line.lstrip("# ").strip() for line in p.read_text(encoding="utf-8").splitlines()
-                      if line.startswith("#")), "")
-        print(f"{p.stem:<24} {first}")
+        # the file's opening comment up to its first full stop (a sentence may run over several lines)
+        words = []
+        for line in p.read_text(encoding="utf-8").splitlines():
+            if not line.startswith("#"):
+                break
+            words.append(line.lstrip("# ").strip())
+            if words[-1].endswith("."):
+                break
+        print(textwrap.fill(" ".join(words), 120, initial_indent=f"{p.stem:<24} ", subsequent_indent=" " * 25))
     print(f"(in {SCENARIO_DIR}; run one with: insthermal simulate NAME -o OUTDIR)")
     return 0
 
@@ -556,6 +588,36 @@ def _join_negative_values(argv):
     return out
 
 
+# the input files of each command, by argparse dest → the option that names it
+_INPUTS = {"fit": {"records": "RECORD.csv"}, "compensate": {"record": "RECORD.csv", "model": "-m/--model"},
+           "evaluate": {"record": "RECORD.csv", "model": "-m/--model"},
+           "navigate": {"record": "RECORD.csv", "model": "-m/--model", "position": "--position",
+                        "velocity": "--velocity", "odometer": "--odometer", "zupt": "--zupt", "imu": "--imu",
+                        "recalibrate_prior": None},
+           "compare": {"solution": "SOLUTION.csv", "truth": "TRUTH.csv"}, "simulate": {"scenario": "SCENARIO"}}
+
+
+def _missing_inputs(a):
+    """A missing input file, named with the option that gave it (before any work)."""
+    import os
+
+    for dest, opt in _INPUTS.get(a.cmd, {}).items():
+        v = getattr(a, dest, None)
+        if v is None or opt is None:
+            continue
+        for path in v if isinstance(v, list) else [v]:
+            path = str(path)
+            if dest == "zupt" and path in ("all", "auto"):
+                continue
+            # a shipped name (--imu navigation-fog, a scenario NAME) is not a path
+            if dest in ("imu", "scenario") and not (path.endswith(".toml") or os.sep in path):
+                continue
+            if not os.path.exists(path):
+                raise ValueError(f"{opt}: no such file: {path}")
+            if os.path.isdir(path):
+                raise ValueError(f"{opt}: {path} is a directory, not a file")
+
+
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -579,6 +641,7 @@ def main(argv=None):
         with warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)
             warnings.showwarning = lambda m, *args, **kw: print(f"warning: {m}", file=sys.stderr)
+            _missing_inputs(a)
             return cmds[a.cmd](a)
     except (ValueError, OSError, RuntimeError) as e:
         print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)

@@ -11,7 +11,6 @@ Contract::
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -30,16 +29,18 @@ SOLUTION_COLUMNS = ("time_s", "latitude_deg", "longitude_deg", "height_m", "v_no
 
 def add_navigate_parser(sub, add_lab_opts):
     """The ``navigate`` subcommand's options (``add_lab_opts`` adds the lab-file options every reader shares)."""
+    from insthermal.cli import HelpFormatter
     from insthermal.units import GYRO_UNITS
 
     nv = sub.add_parser("navigate", help="run the INS + residual-bias filter on an IMU record and its aiding",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+                        formatter_class=HelpFormatter,
                         epilog="example: insthermal navigate imu.csv -m fog.json --position gnss.csv "
                                "--velocity gnss_vel.csv --align-s 300 -o nav")
     nv.add_argument("record", metavar="RECORD.csv",
                     help="time_s, gyro_x..z, accel_x..z[, temperature_c]; rates unless --increments")
     nv.add_argument("-m", "--model", default=None, metavar="MODEL.json", help="thermal model (needs temperature_c)")
-    nv.add_argument("-o", "--output", required=True, metavar="OUTDIR")
+    nv.add_argument("-o", "--output", required=True, metavar="OUTDIR",
+                    help="output directory: solution.csv, summary.json, solution.png")
     nv.add_argument("--imu", default=None, metavar="NAME|SPEC.toml",
                     help="the unit's specification (insthermal imus lists the shipped ones): every filter noise, "
                          "prior and covering term comes from it and the model file; the filter options below "

@@ -309,9 +309,12 @@ def write_records(res: ScenarioResult, outdir):
 
     (d / "imu.toml").write_text(scenario_datasheet(scn, imu_spec(scn)).to_toml())
     spec_tuned = scn["ekf"]["tuning"] == "specification"
-    llh = ",".join(repr(float(x)) for x in (np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
-    r0 = ",".join(repr(float(x)) for x in np.degrees(traj.rpy(np.array([0]))[0]))
-    v0 = ",".join(repr(float(x)) for x in traj.v_n[0])
+    # 15 significant digits: what a user would type (116, not 116.00000000000001: radians back to degrees), a
+    # nanometre and 1e-14° from the scenario's own start
+    g15 = lambda v: ",".join(f"{float(x) + 0.0:.15g}" for x in v)
+    llh = g15((np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
+    r0 = g15(np.degrees(traj.rpy(np.array([0]))[0]))
+    v0 = g15(traj.v_n[0])
     opts = (f"--init-llh={llh} --init-rpy={r0} --init-vel={v0} --output-interval-s {1.0 / aid['rate_hz']!r}")
     lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
     if r.get("calibration") is not None and r.get("models"):

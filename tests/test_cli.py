@@ -193,3 +193,39 @@ def test_navigate_filter_flags_for_a_random_constant_bias_with_its_instability_a
         args = ["navigate", "imu.csv", "--gyro-bias-instability", "0.5", flag, bad, "-o", "out"]
         with pytest.raises(ValueError, match=flag):
             _ekf_config(p.parse_args(args))
+
+
+def test_cli_help_stands_alone(capsys):
+    """Every option and argument has help, each default is printed once, examples stay laid out."""
+    import argparse
+
+    from insthermal.cli import build_parser
+
+    p = build_parser()
+    sub = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction))
+    for name, sp in sub.choices.items():
+        for a in sp._actions:
+            if not isinstance(a, argparse._HelpAction):
+                assert a.help, (name, a.option_strings or a.dest)
+        text = sp.format_help()
+        assert "(default: None)" not in text and "(default: False)" not in text, name
+        for para in text.split("\n  -"):
+            assert para.lower().count("default") <= 1 or "default --" in para.lower(), (name, para)
+    fit = sub.choices["fit"].format_help()
+    assert "examples: insthermal fit warmup_20C.csv -o fog.json" in fit and "\n          insthermal fit a.csv" in fit
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["navigate", "REC", "--position", "gnss_pos.csv", "-o", "out"], "--position: no such file: gnss_pos.csv"),
+    (["navigate", "REC", "--imu", "./my_unit.toml", "-o", "out"], "--imu: no such file: ./my_unit.toml"),
+    (["navigate", "REC", "-m", "fog.json", "-o", "out"], "-m/--model: no such file: fog.json"),
+    (["fit", "missing.csv", "-o", "m.json"], "RECORD.csv: no such file: missing.csv"),
+    (["compare", "REC", "truth.csv"], "TRUTH.csv: no such file: truth.csv"),
+])
+def test_a_missing_file_is_named_with_its_option(tmp_path, monkeypatch, capsys, argv, named):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "REC").write_text("time_s\n")
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert named in err and "Errno" not in err
+    assert not (tmp_path / "out").exists()
