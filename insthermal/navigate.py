@@ -243,7 +243,10 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
         Bad record or aiding (outside the record's span, unsorted times), a model without a
         temperature column, a non-static alignment window, no initial position.
     """
-    cfg = config or NavConfig()
+    cfg = NavConfig() if config is None else config
+    if not isinstance(cfg, NavConfig):
+        hint = " (NavConfig(**d) builds one from a dict)" if isinstance(cfg, dict) else ""
+        raise ValueError(f"`config` must be a NavConfig, got {type(cfg).__name__}{hint}")
     if not isinstance(record, NavRecord):
         raise ValueError(f"`record` must be a NavRecord, got {type(record).__name__}")
     aids = _aiding_list(aiding)

@@ -72,6 +72,20 @@ THERMAL_KEYS = {
     "sensor_resolution_c": "sensor_resolution_c", "sensor_noise_c": "sensor_noise_c",
 }
 _NUMVEC = (int, float, list)
+# the largest magnitude any unit has, per [imu] key (in the key's unit): beyond them a number is a unit mistake, and
+# the error model's arithmetic overflows (a consumer MEMS: turn-on ~1e4 deg/h, ARW ~1 deg/√h, 1e4 ppm, 5e4 µg)
+IMU_TOPS = {
+    "gyro_turn_on_dph": 1e6, "gyro_bias_instability_dph": 1e5, "gyro_bias_instability_tau_s": 1e7,
+    "gyro_arw_dpsh": 100.0, "gyro_rrw_dphsh": 1e4, "gyro_sf_ppm": 1e5, "gyro_sf_tc_ppm_per_c": 1e4,
+    "gyro_misalignment_urad": 1e5, "gyro_k1_dph_per_c": 1e4, "gyro_k2_dph_per_c2": 1e3, "gyro_kr_dph_per_cpm": 1e5,
+    "gyro_kg_dph_per_c": 1e4, "accel_turn_on_ug": 1e6, "accel_bias_instability_ug": 1e6,
+    "accel_bias_instability_tau_s": 1e7, "accel_vrw_mpsph": 100.0, "accel_sf_ppm": 1e5, "accel_tc_ug_per_c": 1e5,
+    "thermal_ref_c": 200.0, "gyro_bias_dph": 1e6, "accel_bias_ug": 1e7, "gyro_sf_fixed_ppm": 1e5,
+}
+
+
+def _within(top, signed):
+    return (lambda x: abs(x) <= top) if signed else (lambda x: 0 <= x <= top)
 
 
 def _vec3_or(check):
@@ -118,12 +132,14 @@ SCHEMA = {
                    "roll_deg": (_NUM, False, 0.0, lambda v: abs(v) <= 180),
                    "pitch_deg": (_NUM, False, 0.0, lambda v: abs(v) < 90)},
     "imu": {"grade": (str, True, None, lambda v: v in PRESETS), "noise": (bool, False, True, None),
-            "thermal": (bool, False, True, None), "gyro_bias_dph": (list, False, [0.0, 0.0, 0.0], _vec3),
-            "accel_bias_ug": (list, False, [0.0, 0.0, 0.0], _vec3),
-            "gyro_sf_fixed_ppm": (list, False, [0.0, 0.0, 0.0], _vec3),
+            "thermal": (bool, False, True, None),
+            **{k: (list, False, [0.0, 0.0, 0.0],
+                   lambda v, t=IMU_TOPS[k]: _vec3(v) and all(abs(float(x)) <= t for x in v))
+               for k in ("gyro_bias_dph", "accel_bias_ug", "gyro_sf_fixed_ppm")},
             "thermal_record": (str, False, None, None),
             "thermal_record_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS),
-            **{k: (_NUMVEC if vec else _NUM, False, None, _vec3_or(_nonneg if not vec else None))
+            **{k: (_NUMVEC if vec else _NUM, False, None,
+                   _vec3_or(_within(IMU_TOPS[k], vec or k == "thermal_ref_c")))
                for k, (_, vec, _u) in IMU_KEYS.items()}},
     "thermal": {**{k: (_NUM, False, None, _nonneg if k in ("power_w", "sensor_resolution_c", "sensor_noise_c")
                        else (lambda v: 0 <= v <= 1) if k == "coil_power_fraction" else _pos)
@@ -177,6 +193,11 @@ _ALLOWED = {
     ("calibration", "ambient_c"): "−60…90 °C", ("calibration", "reference"): "'earth-rate' or 'mean'",
     ("ekf", "bias_tau_s"): "a positive number of seconds, or inf",
     ("ekf", "tuning"): "'scenario' or 'specification'",
+    **{("imu", k): (f"three numbers of magnitude ≤ {t:g}" if k in ("gyro_bias_dph", "accel_bias_ug",
+                                                                   "gyro_sf_fixed_ppm") else
+                    (f"magnitude ≤ {t:g} " if IMU_KEYS[k][1] or k == "thermal_ref_c" else f"0 … {t:g} ")
+                    + f"({IMU_KEYS[k][2].split(',')[0]}; beyond any unit: check the unit)")
+       for k, t in IMU_TOPS.items()},
     ("aiding", "kind"): "'none', 'zupt', 'position' or 'gnss'", ("aiding", "vertical"): "'free' or 'hold'",
     ("compensation", "variants"): "distinct names from " + ", ".join(repr(v) for v in VARIANTS),
     ("compensation", "method"): "'uniform' or 'ols'", ("compensation", "rho"): "0 < rho < 1",
@@ -355,12 +376,20 @@ def load_scenario(path):
     """Read and validate a scenario TOML file (standard-library ``tomllib``)."""
     p = Path(path)
     try:
-        with open(p, "rb") as fh:
-            d = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{p}: not valid TOML ({e})") from None
+        raw = p.read_bytes()
     except OSError as e:
         raise ScenarioError(f"{p}: cannot read ({e.strerror})") from None
+    try:
+        # TOML is UTF-8; a byte-order mark (an editor's) is not part of it
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw[:e.start].count(b"\n") + 1
+        raise ScenarioError(f"{p}: not UTF-8 (byte 0x{raw[e.start]:02x} on line {line}; a Latin-1 or Windows-1252 "
+                            "file? TOML files are UTF-8: save it as UTF-8)") from None
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{p}: not valid TOML ({e})") from None
     # record paths in the file are relative to the file
     base = p.resolve().parent
     imu, cal = d.get("imu"), d.get("calibration")

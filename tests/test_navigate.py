@@ -410,3 +410,9 @@ def test_a_cruise_is_not_an_alignment_window():
         navigate(rec, aids, None, NavConfig(init_llh=llh, align_window_s=(75.0, 125.0)))
     sol = navigate(rec, aids, None, NavConfig(init_llh=llh, align_window_s="auto"))
     assert sol.info["alignment"]["span_s"][1] <= 60.0 and "solution_start_s" not in sol.info
+
+
+def test_a_dict_as_config_is_named():
+    rec = NavRecord(np.arange(1, 11) * 0.1, np.zeros((10, 3)), np.tile([0.0, 0.0, -0.981], (10, 1)))
+    with pytest.raises(ValueError, match=r"`config` must be a NavConfig, got dict \(NavConfig\(\*\*d\)"):
+        navigate(rec, None, None, {"init_llh": (0.7, 2.0, 0.0)})

@@ -1,4 +1,5 @@
 import json
+import re
 import warnings
 
 import numpy as np
@@ -222,3 +223,28 @@ def test_campaign_aggregates_the_numbers_every_run_has():
     out = aggregate([a, b])
     assert out["rbf"] == {"drift_reduction": {"x": 3.0}}
     assert out["campaign"]["min"]["rbf"]["drift_reduction"]["x"] == 2.0 and out["campaign"]["seeds"] == [1, 2]
+
+
+@pytest.mark.parametrize("key, value", [("imu.gyro_arw_dpsh", "1e12"), ("imu.accel_bias_ug", "[1e15, 0, 0]"),
+                                        ("imu.gyro_turn_on_dph", "1e30"), ("imu.gyro_k1_dph_per_c", "[-1e9, 0, 0]")])
+def test_an_impossible_unit_is_refused_naming_the_key(key, value):
+    """Absurd error-model values (a unit mistake) are refused at parse time, naming the key and the bound."""
+    from sim.scenario import ScenarioError, load_scenario, with_overrides
+
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml")
+    with pytest.raises(ScenarioError, match=re.escape(key) + r".*not a possible value.*(≤|…)"):
+        with_overrides(scn, [f"{key}={value}"])
+
+
+def test_a_scenario_file_s_encoding_is_named(tmp_path):
+    from sim.scenario import ScenarioError, load_scenario
+
+    text = (SCENARIO_DIR / "static_warmup_zupt.toml").read_text(encoding="utf-8")
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    assert load_scenario(p)["run"]["duration_s"] == load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml")[
+        "run"]["duration_s"]
+    p = tmp_path / "latin1.toml"
+    p.write_bytes(("# caf\u00e9 au lait\n" + text).encode("latin-1"))
+    with pytest.raises(ScenarioError, match="not UTF-8 .*byte 0xe9 on line 1.*Latin-1"):
+        load_scenario(p)
