@@ -10,6 +10,7 @@ Inside, SI and radians; the files carry degrees and metres with the unit in ever
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass
@@ -42,10 +43,20 @@ class Measurement:
         raise NotImplementedError
 
 
-def _H(dim, cols):
+@functools.lru_cache(maxsize=16)
+def _H(dim, first):
+    """The (3, dim) Jacobian that picks states first … first+2 (shared, read-only: built once per shape)."""
     H = np.zeros((3, dim))
-    H[:, cols] = np.eye(3)
+    H[:, first:first + 3] = np.eye(3)
+    H.flags.writeable = False
     return H
+
+
+def _R(sigma):
+    """diag(σ²) of a (3,) σ."""
+    R = np.zeros((3, 3))
+    R[0, 0], R[1, 1], R[2, 2] = sigma[0] ** 2, sigma[1] ** 2, sigma[2] ** 2
+    return R
 
 
 def ned_position_error(llh_est, llh_meas):
@@ -143,7 +154,7 @@ class PositionFixes(Measurement):
         rn, re = earth.radii(lat)
         lead = self.t_s[i] - t_epoch_s
         a = np.array([lat + s[3] * lead / (rn + h), s[1] + s[4] * lead / ((re + h) * math.cos(lat)), h - s[5] * lead])
-        return ned_position_error(a, self.llh[i]), _H(dim, slice(0, 3)), np.diag(self.sigma_m[i] ** 2), "position fix"
+        return ned_position_error(a, self.llh[i]), _H(dim, 0), _R(self.sigma_m[i]), "position fix"
 
 
 @dataclass(frozen=True)
@@ -177,8 +188,7 @@ class VelocityFixes(Measurement):
 
     def measurement(self, i, s, t_epoch_s, dim):
         """z = v̂ − v_fix, NED, m/s."""
-        return (np.asarray(s[3:6], float) - np.asarray(self.v_n[i], float), _H(dim, slice(3, 6)),
-                np.diag(self.sigma_mps[i] ** 2), "velocity fix")
+        return s[3:6] - self.v_n[i], _H(dim, 3), _R(self.sigma_mps[i]), "velocity fix"
 
 
 @dataclass(frozen=True)
@@ -211,7 +221,7 @@ class Zupt(Measurement):
 
     def measurement(self, i, s, t_epoch_s, dim):
         """z = v̂ − v_known (zero, or the motion a simulator drew), NED, m/s."""
-        return np.asarray(s[3:6] - self.v_n[i], float), _H(dim, slice(3, 6)), np.diag(self.sigma_mps[i] ** 2), "ZUPT"
+        return s[3:6] - self.v_n[i], _H(dim, 3), _R(self.sigma_mps[i]), "ZUPT"
 
     @classmethod
     def from_intervals(cls, intervals_s, rate_hz, sigma_mps, name="ZUPT"):

@@ -203,7 +203,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
             raise ValueError(f"`align_s` must be positive, got {align_s!r}")
         i0, t_start = 0, record.t0_s
         i1 = int(np.searchsorted(t - record.t0_s, align_s, side="right"))
-        what = f"first {align_s:g} s"
+        what = f"first {align_s:g} s, `align_s` (--align-s)"
     else:
         a, b = (float(x) for x in window_s)
         if not (np.isfinite(a) and np.isfinite(b) and b > a):
@@ -214,7 +214,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
         i0 = int(np.searchsorted(t, a, side="right"))
         i1 = int(np.searchsorted(t, b, side="right"))
         t_start = record.t0_s if i0 == 0 else float(t[i0 - 1])
-        what = f"{a:g}–{b:g} s"
+        what = f"{a:g}–{b:g} s, `window_s` (--align)"
     n = i1 - i0
     if n < 10:
         raise ValueError(f"{record.name}: the alignment window ({what}) holds {n} IMU samples; at least 10 are "

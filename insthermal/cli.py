@@ -576,10 +576,12 @@ _TRIPLES = ("--init-llh", "--init-rpy", "--init-vel", "--init-heading", "--gyro-
 
 
 def _join_negative_values(argv):
-    """``--init-llh -35,20,100`` → ``--init-llh=-35,20,100``: argparse takes a leading minus for an option."""
+    """``--init-llh -35,20,100`` → ``--init-llh=-35,20,100``: argparse takes a leading minus for an option (and its
+    own negative-number test misses ``-1e-5``, ``-inf``). Only after a long option: no option starts ``-<digit>``."""
     out, i = [], 0
     while i < len(argv):
-        if argv[i] in _TRIPLES and i + 1 < len(argv) and re.match(r"^-[\d.]", argv[i + 1]):
+        if (argv[i].startswith("--") and "=" not in argv[i] and i + 1 < len(argv)
+                and re.match(r"^-(\d|\.\d|inf|nan)", argv[i + 1], flags=re.I)):
             out.append(f"{argv[i]}={argv[i + 1]}")
             i += 2
             continue
@@ -613,7 +615,7 @@ def _missing_inputs(a):
             if dest in ("imu", "scenario") and not (path.endswith(".toml") or os.sep in path):
                 continue
             if not os.path.exists(path):
-                raise ValueError(f"{opt}: no such file: {path}")
+                raise ValueError(f"{opt}: No such file or directory: {path}")
             if os.path.isdir(path):
                 raise ValueError(f"{opt}: {path} is a directory, not a file")
 

@@ -285,12 +285,42 @@ def _correct_nav(state, x):
     state[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
 
 
+ENGINES = ("compiled", "filterpy")
+"""The filter's engines: filterpy's ``ExtendedKalmanFilter`` (the engine of record) and its compiled twin, the same
+predict and update equations in one numba call each (``tests/test_ekf.py`` checks the two agree)."""
+
+
+@njit(cache=True)
+def _kf_predict(F, P, Q, x):
+    """filterpy's predict (x = F·x, P = F·P·Fᵀ + Q), then P symmetrised: one call."""
+    P1 = (F @ P) @ F.T + Q
+    return F @ x, 0.5 * (P1 + P1.T)
+
+
+@njit(cache=True)
+def _kf_update(x, P, z, H, R):
+    """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call."""
+    PHT = P @ H.T
+    S = H @ PHT + R
+    SI = np.linalg.inv(S)
+    K = PHT @ SI
+    y = z - H @ x
+    x1 = x + K @ y
+    I_KH = np.eye(P.shape[0]) - K @ H
+    P1 = (I_KH @ P) @ I_KH.T + (K @ R) @ K.T
+    return x1, 0.5 * (P1 + P1.T), y, S, y @ (SI @ y)
+
+
 class ResidualBiasEKF:
     """Closed-loop 15-state INS error filter on filterpy (+3 gyro scale factors, +6 gyro misalignments).
 
     Parameters
     ----------
     config : EKFConfig
+    engine : {'compiled', 'filterpy'}
+        Who runs the predict and update equations: filterpy's ``ExtendedKalmanFilter`` (the engine of record), or
+        its compiled twin (the same equations, one numba call each: the default, several times faster per epoch).
+        Either way ``kf`` holds the filter's x, P, F and Q.
 
     Attributes
     ----------
@@ -310,7 +340,10 @@ class ResidualBiasEKF:
         Measurements skipped because they were NaN.
     """
 
-    def __init__(self, config: EKFConfig | None = None):
+    def __init__(self, config: EKFConfig | None = None, engine: str = "compiled"):
+        if engine not in ENGINES:
+            raise ValueError(f"`engine` must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
         self.config = c = config or EKFConfig()
         self.has_scale_factor = bool(c.scale_factor_states)
         # the misalignment states come after the scale factors (or after the accelerometer biases)
@@ -354,6 +387,7 @@ class ResidualBiasEKF:
             s_bi = np.asarray(c.gyro_bias_instability, dtype=float)
             self.bias_instability_var = s_bi**2
             q_att += float(np.max(2 * s_bi**2 * np.asarray(c.gyro_bias_instability_tau_s, dtype=float)))
+        self.bias_instability_cov = np.diag(self.bias_instability_var)  # (3, 3), what the reported bias adds
         self._qc = np.concatenate([np.zeros(3), np.full(3, c.accel_vrw**2), np.full(3, q_att), qb,
                                    qa, np.full(3 if c.scale_factor_states else 0,
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0),
@@ -420,13 +454,17 @@ class ResidualBiasEKF:
                           float(dt), self.has_scale_factor, self.i_misalignment)
         self.kf.F = Phi
         self.kf.Q = Qd
-        self.kf.predict()
+        if self.engine == "compiled":
+            x, self.kf.P = _kf_predict(Phi, self.kf.P, Qd, self.kf.x[:, 0])
+            self.kf.x = x.reshape(-1, 1)
+        else:
+            self.kf.predict()
+            P = self.kf.P
+            self.kf.P = 0.5 * (P + P.T)
         # the mean of the accumulated bias estimate follows the Gauss–Markov decay
         if self._decay[0] != dt:
             self._decay = (dt, np.exp(self._gm_rate * dt))
         self.gyro_bias_ = self.gyro_bias_ * self._decay[1]
-        P = self.kf.P
-        self.kf.P = 0.5 * (P + P.T)
         self.t_s += dt
 
     def _check_time(self, t_s, name):
@@ -464,6 +502,11 @@ class ResidualBiasEKF:
             warnings.warn(f"{name}: non-finite measurement at t = {self.t_s:.3f} s skipped "
                           f"({self.n_skipped} so far)", MeasurementWarning, stacklevel=3)
             return UpdateResult(np.full(m, np.nan), np.full((m, m), np.nan), float("nan"), skipped=True)
+        if self.engine == "compiled":
+            x, self.kf.P, y, S, nis = _kf_update(self.kf.x[:, 0], self.kf.P, z, np.ascontiguousarray(H, dtype=float),
+                                                 np.ascontiguousarray(R, dtype=float))
+            self.kf.x = x.reshape(-1, 1)
+            return UpdateResult(y, S, float(nis))
         self.kf.dim_z = m
         self.kf.update(z.reshape(m, 1), HJacobian=lambda x: H, Hx=lambda x: H @ x, R=R)
         P = self.kf.P

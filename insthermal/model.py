@@ -159,7 +159,9 @@ class ThermalBiasModel:
             raise ValueError(f"`robust` must be None or 'huber', got {self.robust!r}")
         if not (np.isfinite(self.average_s) and self.average_s > 0):
             raise ValueError(f"`average_s` must be positive, got {self.average_s!r}")
-        if int(self.median_window) != self.median_window or self.median_window < 0 or (
+        mw = self.median_window
+        if not (isinstance(mw, int | float) and not isinstance(mw, bool) and math.isfinite(mw)) \
+                or int(mw) != mw or mw < 0 or (
                 self.median_window and self.median_window % 2 == 0):
             raise ValueError(f"`median_window` must be 0 or an odd positive integer, got {self.median_window!r}")
 

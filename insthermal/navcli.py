@@ -88,6 +88,9 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--vertical", choices=("auto", "free", "hold"), default="auto",
                     help="vertical channel; auto holds it when there is no aiding")
     nv.add_argument("--output-interval-s", type=float, default=1.0, help="solution (and propagation) interval, s")
+    nv.add_argument("--engine", choices=("compiled", "filterpy"), default="compiled",
+                    help="who runs the filter's predict and update: the compiled twin, or filterpy's "
+                         "ExtendedKalmanFilter (the engine of record; same numbers to 1e-10, several times slower)")
     nv.add_argument("--gyro-arw", type=float, default=None, help="filter: gyro angle random walk, deg/√h (0.002)")
     nv.add_argument("--accel-vrw", type=float, default=None, help="filter: accelerometer VRW, m/s/√h (2.5e-5)")
     nv.add_argument("--gyro-bias-sigma", type=float, default=None,
@@ -303,6 +306,9 @@ def _navigate_aiding(a, rec, spec):
         if a.zupt_rate > rec.rate_hz * 1.0001:
             raise ValueError(f"--zupt-rate {a.zupt_rate:g} Hz is above the IMU rate ({rec.rate_hz:g} Hz): an update "
                              "between two IMU samples adds nothing")
+        span = float(rec.t_s[-1] - rec.t0_s)
+        if a.zupt_rate * span < 1.0:
+            raise ValueError(f"--zupt-rate {a.zupt_rate:g} Hz gives no update in the record's {span:g} s")
         _positive(a.zupt_sigma, "--zupt-sigma")
         if a.zupt == "all":
             aids.append(Zupt.from_intervals([[rec.t0_s + 1.0 / a.zupt_rate, rec.t_s[-1]]], a.zupt_rate, a.zupt_sigma,
@@ -378,6 +384,9 @@ def _navigate_config(a, spec, model, rec, aids):
         if getattr(a, k, None) is not None:
             values[k] = getattr(a, k)
             why[k] = f"--{k.replace('_', '-')}"
+    # the values other numbers are derived from (the alignment's σ), checked under their own names first
+    for k in ("gyro_bias_sigma", "accel_bias_sigma"):
+        _positive(values[k], f"--{k.replace('_', '-')}")
     align_window, init_heading, heading_sigma = None, None, None
     if a.align is not None:
         if init_rpy is not None:
@@ -428,7 +437,7 @@ def _navigate_config(a, spec, model, rec, aids):
                              align_s=_positive(a.align_s, "--align-s"), vertical=a.vertical,
                              output_interval_s=a.output_interval_s, smooth=bool(a.recalibrate),
                              align_window_s=align_window, init_heading=init_heading, align_max_rate_dps=thr[0],
-                             align_max_accel_mps2=thr[1])
+                             align_max_accel_mps2=thr[1], engine=a.engine)
     if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.gyro_temp_coeff_extrapolated,
                                                           a.accel_temp_coeff, a.gyro_rate_coeff)):
         raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "

@@ -52,6 +52,9 @@ class NavConfig:
         Default: a filter runs when there is aiding.
     store_prior : bool
         Keep the state and covariance just before every update (for consistency tests).
+    engine : {'compiled', 'filterpy'}
+        Who runs the filter's predict and update: the compiled twin (default) or filterpy's
+        ``ExtendedKalmanFilter``, the engine of record (:class:`insthermal.ekf.ResidualBiasEKF`).
     block_s : float
         Rows are compensated in blocks of this length (bounded memory on long logs).
     nis_window : int
@@ -120,8 +123,20 @@ class NavConfig:
     align_max_rate_dps: float = 0.1
     align_max_accel_mps2: float = 0.1
     init_heading: float | None = None
+    engine: str = "compiled"
 
     def __post_init__(self):
+        from insthermal.ekf import ENGINES
+
+        if self.engine not in ENGINES:
+            raise ValueError(f"`engine` must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        tau = np.asarray(self.ekf.gyro_bias_tau_s, dtype=float)
+        if isinstance(self.output_interval_s, int | float) and np.any(tau < self.output_interval_s):
+            # the propagation steps by up to one output interval: a state that decorrelates within a step is not
+            # one (its first-order noise would exceed its own stationary variance)
+            raise ValueError(f"`gyro_bias_tau_s` (--gyro-bias-tau-s) = {float(tau.min()):g} s is shorter than the "
+                             f"propagation interval ({self.output_interval_s:g} s, --output-interval-s): a bias that "
+                             "decorrelates within an epoch is noise (--gyro-arw), not a state")
         if self.vertical not in ("auto", "free", "hold"):
             raise ValueError(f"`vertical` must be 'auto', 'free' or 'hold', got {self.vertical!r}")
         tau = self.rotation_tau_s

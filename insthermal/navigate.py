@@ -394,7 +394,7 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
     rpy0 = np.asarray(cfg.init_rpy, dtype=float) if cfg.init_rpy is not None else \
         _align(record, model, th.rate, llh0, cfg, info)[0]
     s = NavState(float(llh0[0]), float(llh0[1]), float(llh0[2]), v0, euler_to_quat(rpy0), None, None).to_array()
-    ekf = ResidualBiasEKF(ekf_cfg) if use_filter else None
+    ekf = ResidualBiasEKF(ekf_cfg, engine=cfg.engine) if use_filter else None
     if ekf is not None and p0_extra is not None:
         ekf.kf.P[9:12, 9:12] += np.diag(p0_extra)  # the initial residual only (not the state's stationary σ)
     if use_filter:
@@ -560,9 +560,9 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
         st.B[k] = ekf.gyro_bias_
     st.post[k] = s[:10]
     P = ekf.P
-    st.sig[k] = np.sqrt(np.diag(P))
+    np.sqrt(P.diagonal(), out=st.sig[k])
     st.P_att[k] = P[6:9, 6:9]
-    st.P_bg[k] = P[9:12, 9:12] + np.diag(ekf.bias_instability_var)
+    np.add(P[9:12, 9:12], ekf.bias_instability_cov, out=st.P_bg[k])
     st.a_est[k] = ekf.accel_bias_
     st.sf_est[k] = ekf.gyro_sf_
     if st.ma_est is not None:

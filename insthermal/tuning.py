@@ -236,6 +236,8 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     ab = v["accel_bias_instability"]
     if not (isinstance(ab, int | float) and math.isfinite(ab) and ab >= 0):
         raise ValueError(f"--accel-bias-instability must be a non-negative number, got {ab!r}")
+    if ab > 1e6:
+        raise ValueError(f"--accel-bias-instability = {ab!r} µg is beyond any unit (at most 1e6 µg); check its unit")
     bi = {}
     if v.get("gyro_bias_instability") is not None:
         bi = {"gyro_bias_instability": (_positive(v["gyro_bias_instability"], "--gyro-bias-instability")
@@ -277,7 +279,8 @@ def alignment_sigmas_deg(v, lat_rad):
 
     tilt = math.degrees(v["accel_bias_sigma"] * UG_TO_MPS2 / 9.8)
     head = math.degrees(min(math.pi, v["gyro_bias_sigma"] * DPH_TO_RPS / (OMEGA_IE * max(math.cos(lat_rad), 1e-3))))
-    return tilt, head
+    # no alignment is better than a micro-degree (a vanishing bias σ would make the initial covariance singular)
+    return max(tilt, 1e-6), max(head, 1e-6)
 
 
 def nav_config(spec, record=None, model=None, scale_factor_states=False, misalignment_states=False,

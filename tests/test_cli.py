@@ -216,11 +216,12 @@ def test_cli_help_stands_alone(capsys):
 
 
 @pytest.mark.parametrize("argv, named", [
-    (["navigate", "REC", "--position", "gnss_pos.csv", "-o", "out"], "--position: no such file: gnss_pos.csv"),
-    (["navigate", "REC", "--imu", "./my_unit.toml", "-o", "out"], "--imu: no such file: ./my_unit.toml"),
-    (["navigate", "REC", "-m", "fog.json", "-o", "out"], "-m/--model: no such file: fog.json"),
-    (["fit", "missing.csv", "-o", "m.json"], "RECORD.csv: no such file: missing.csv"),
-    (["compare", "REC", "truth.csv"], "TRUTH.csv: no such file: truth.csv"),
+    (["navigate", "REC", "--position", "gnss_pos.csv", "-o", "out"],
+     "--position: No such file or directory: gnss_pos.csv"),
+    (["navigate", "REC", "--imu", "./my_unit.toml", "-o", "out"], "--imu: No such file or directory: ./my_unit.toml"),
+    (["navigate", "REC", "-m", "fog.json", "-o", "out"], "-m/--model: No such file or directory: fog.json"),
+    (["fit", "missing.csv", "-o", "m.json"], "RECORD.csv: No such file or directory: missing.csv"),
+    (["compare", "REC", "truth.csv"], "TRUTH.csv: No such file or directory: truth.csv"),
 ])
 def test_a_missing_file_is_named_with_its_option(tmp_path, monkeypatch, capsys, argv, named):
     monkeypatch.chdir(tmp_path)

@@ -295,3 +295,36 @@ def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply()
     f.gyro_misalignment_ = 1e-4 * np.arange(1, 7)
     d = np.array([[0.01, -0.02, 0.09]])
     np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
+
+
+@pytest.mark.parametrize("states", [15, 24])
+def test_the_compiled_twin_is_filterpy(states):
+    """The compiled engine runs filterpy's predict and update equations: on the same record (a land vehicle with
+    GNSS position and velocity, 15 or 24 states) states and covariances agree to 1e-10 relative, NIS to 1e-9."""
+
+    from insthermal.navigate import NavConfig, navigate
+    from sim.closedloop import initial_rpy, make_aiding, make_imu_record
+
+    dur = 600.0
+    tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 20, 40.0, heading_deg=30)
+    sol = simulate_thermal(ThermalProfile("warmup", 20.0), dur + 2)
+    rec, truth = make_imu_record(tr, ImuErrorModel(get_preset("navigation"), seed=2), sol, sensor_reading(sol), 20)
+    aids = make_aiding(tr, truth, "gnss", 0.5, 5, velocity_sigma=0.05)
+    rot = states == 24
+    cfg = NavConfig(init_llh=(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0])), init_rpy=tuple(initial_rpy(tr)),
+                    ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot), store_prior=True)
+    a = navigate(rec, aids, None, cfg)
+    b = navigate(rec, aids, None, dataclasses.replace(cfg, engine="filterpy"))
+    assert a.sigma.shape[1] == states
+
+    def rel(x, y):
+        return float(np.max(np.abs(x - y)) / np.max(np.abs(y)))
+
+    for name in ("llh", "v_n", "q_nb", "gyro_bias", "accel_bias", "sigma", "prior_P", "P_att", "P_gyro_bias"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert rel(x, y) < 1e-10, (name, rel(x, y))
+    for kind in ("position", "velocity"):
+        na, nb = a.updates[kind].nis, b.updates[kind].nis
+        assert np.max(np.abs(na - nb) / nb) < 1e-9, kind
+    with pytest.raises(ValueError, match="`engine` must be one of compiled, filterpy"):
+        NavConfig(engine="numpy")

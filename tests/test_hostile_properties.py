@@ -1,0 +1,121 @@
+"""Generated hostile cases (hypothesis), per class of issue #22: whatever the case, the command ends in one line that
+names what is wrong (exit 2), never an internal error (exit 1), and writes nothing; a model file is used or refused
+field by field; compare's JSON stays JSON."""
+
+import copy
+import json
+import math
+import re
+
+import numpy as np
+import pytest
+from conftest import static_nav_csv
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from insthermal.cli import main
+from insthermal.model import ThermalBiasModel
+from insthermal.records import ThermalRecord
+from insthermal.units import DPH_TO_RPS
+
+_FIXTURES = [HealthCheck.function_scoped_fixture]
+_HOSTILE_NUMBERS = st.one_of(st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, -0.0, 1e308, -1e308,
+                                              5e-324]),
+                             st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300))
+
+
+@pytest.fixture(scope="module")
+def model_dict():
+    t = np.arange(0.0, 3600.0, 0.5)
+    T = 20.0 + 15.0 * (1 - np.exp(-t / 900.0))
+    g = np.column_stack([0.02 * (T - 20), -0.01 * (T - 20), 0.005 * (T - 20) ** 1.2]) * DPH_TO_RPS
+    g += 0.01 * DPH_TO_RPS * np.random.default_rng(0).standard_normal(g.shape)
+    return ThermalBiasModel().fit(ThermalRecord(t, T, g, name="bench")).to_dict()
+
+
+def _leaves(d, path=()):
+    """Every (path, value) of a JSON document's numbers and strings."""
+    if isinstance(d, dict):
+        for k, v in d.items():
+            yield from _leaves(v, path + (k,))
+    elif isinstance(d, list):
+        for i, v in enumerate(d):
+            yield from _leaves(v, path + (i,))
+    else:
+        yield path, d
+
+
+@settings(max_examples=120, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(data=st.data())
+def test_class4_any_single_field_edit_is_used_or_refused_never_crashes(model_dict, data):
+    """Replace one field of a model file by a hostile value: it loads and predicts finite numbers, or it is refused
+    with a ValueError — never another exception, never a non-finite prediction."""
+    leaves = [p for p, v in _leaves(model_dict) if not isinstance(v, bool)]
+    path = data.draw(st.sampled_from(leaves))
+    value = data.draw(st.one_of(_HOSTILE_NUMBERS, st.text(max_size=5), st.none(), st.booleans(),
+                                st.lists(st.floats(allow_nan=True), max_size=3), st.just({})))
+    d = copy.deepcopy(model_dict)
+    node = d
+    for k in path[:-1]:
+        node = node[k]
+    node[path[-1]] = value
+    try:
+        m = ThermalBiasModel.from_dict(json.loads(json.dumps(d, allow_nan=True)))
+    except ValueError as e:
+        assert str(e).strip() and "\n" not in str(e).strip()
+        return
+    with np.errstate(all="ignore"):
+        try:
+            y = m.predict(np.array([20.0, 27.0, 35.0]))
+        except ValueError:
+            return  # refused at use, by name
+    assert np.all(np.isfinite(y))
+
+
+_OPTIONS = ["--gyro-arw", "--accel-vrw", "--gyro-bias-sigma", "--gyro-bias-tau-s", "--accel-bias-sigma",
+            "--zupt-sigma", "--zupt-rate", "--output-interval-s", "--align-s", "--init-pos-sigma", "--init-vel-sigma",
+            "--gyro-sf-sigma", "--gyro-misalignment-sigma", "--accel-bias-instability", "--temp-coeff-tau-s"]
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(opt=st.sampled_from(_OPTIONS), value=_HOSTILE_NUMBERS)
+def test_class5_6_any_hostile_option_value_ends_in_one_line_naming_it(tmp_path_factory, capsys, opt, value):
+    """An option with a hostile number: the run succeeds, or ends with exit 2 in one line naming the option (or the
+    parameter it sets) — never an internal error, never a traceback."""
+    d = tmp_path_factory.mktemp("h")
+    p = static_nav_csv(d / "imu.csv", n=300)
+    rc = main(["navigate", str(p), "--init-llh", "40,116,0", "--align-s", "10", "--zupt", "all", opt, repr(value),
+               "-o", str(d / "o")])
+    err = [x for x in capsys.readouterr().err.splitlines() if x and not x.startswith("warning:")]
+    assert rc in (0, 2), err
+    if rc == 2:
+        assert len(err) == 1, err
+        name = opt.lstrip("-").replace("-", "_")
+        assert opt in err[0] or name in err[0] or re.search(r"`\w+`", err[0]), err[0]
+        assert not (d / "o").exists()
+
+
+@settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(nan_rows=st.lists(st.integers(min_value=0, max_value=19), max_size=19, unique=True),
+       col=st.sampled_from(["roll_deg", "yaw_deg", "latitude_deg", "height_m"]))
+def test_class10_compare_writes_json_whatever_rows_are_missing(tmp_path_factory, capsys, nan_rows, col):
+    from insthermal.fileio import write_columns_csv
+
+    d = tmp_path_factory.mktemp("c")
+    n = 20
+    cols = {"time_s": np.arange(n, dtype=float), "latitude_deg": np.full(n, 40.0), "longitude_deg": np.full(n, 116.0),
+            "height_m": np.zeros(n), "roll_deg": np.zeros(n), "pitch_deg": np.zeros(n), "yaw_deg": np.full(n, 10.0)}
+    write_columns_csv(d / "truth.csv", cols)
+    sol = {k: v.copy() for k, v in cols.items()}
+    sol["roll_deg"] += 0.01
+    sol[col][nan_rows] = np.nan
+    write_columns_csv(d / "sol.csv", sol)
+    rc = main(["compare", str(d / "sol.csv"), str(d / "truth.csv"), "--json"])
+    cap = capsys.readouterr()
+    if len(nan_rows) == n:
+        assert rc == 2
+        return
+    assert rc == 0, cap.err
+    rep = json.loads(cap.out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert rep["epochs_compared"] == n - len(nan_rows)
+    assert math.isclose(rep["attitude_error_deg"]["roll"]["rms"], 0.01, rel_tol=1e-9) or col == "roll_deg"
