@@ -85,20 +85,37 @@ def zupt_hour():
           f"{res[100.0] / res[1.0]:.0f}× the 1 Hz run (target ≤ 8×)", flush=True)
 
 
-_DAY = ("import time, warnings; from benchmarks.bench_epochs import _job; from insthermal.navigate import navigate;"
-        "traj, rec, aids, cfg = _job('gnss', 86400.0, aid_rate=10.0, states=24); del traj;"
-        "import dataclasses; cfg = dataclasses.replace(cfg, engine={engine!r});"
-        "warnings.simplefilter('ignore'); t = time.perf_counter(); navigate(rec, aids, None, cfg);"
-        "w = time.perf_counter() - t;"
-        "hwm = [int(x.split()[1]) for x in open('/proc/self/status') if x.startswith('VmHWM')][0];"
-        "print(w, hwm / 1024)")
+_MAKE_DAY = ("import numpy as np; from benchmarks.bench_epochs import _job;"
+             "traj, rec, aids, cfg = _job('gnss', 86400.0, aid_rate=10.0, states=24);"
+             "p, v = aids; np.savez({path!r}, t=rec.t_s, dth=rec.dtheta, dv=rec.dv, temp=rec.temp_c, dt=rec.dt,"
+             "pt=p.t_s, llh=p.llh, ps=p.sigma_m, vt=v.t_s, vn=v.v_n, vs=v.sigma_mps,"
+             "init=np.r_[cfg.init_llh, cfg.init_rpy])")
+_RUN_DAY = ("import time, warnings; import numpy as np; from insthermal.navigate import NavConfig, navigate;"
+            "from insthermal.records import NavRecord; from insthermal.aiding import PositionFixes, VelocityFixes;"
+            "from insthermal.ekf import EKFConfig;"
+            "d = np.load({path!r}); rec = NavRecord(d['t'], d['dth'], d['dv'], d['temp'], float(d['dt']));"
+            "aids = [PositionFixes(d['pt'], d['llh'], d['ps']), VelocityFixes(d['vt'], d['vn'], d['vs'])];"
+            "i = d['init']; cfg = NavConfig(init_llh=tuple(i[:3]), init_rpy=tuple(i[3:]), engine={engine!r},"
+            "ekf=EKFConfig(scale_factor_states=True, misalignment_states=True)); del d;"
+            "warnings.simplefilter('ignore'); t = time.perf_counter(); sol = navigate(rec, aids, None, cfg);"
+            "w = time.perf_counter() - t;"
+            "hwm = [int(x.split()[1]) for x in open('/proc/self/status') if x.startswith('VmHWM')][0];"
+            "print(w, hwm / 1024, rec.dtheta.nbytes * 2 / 1024**2)")
 
 
 def gnss_day():
-    w, mb = subprocess.run([sys.executable, "-c", _DAY.format(engine="compiled")], capture_output=True, text=True,
-                           check=True).stdout.split()[-2:]
-    print(f"24 h, 100 Hz IMU, 10 Hz GNSS position + velocity, 24 states, no smoother: compiled {float(w):.1f} s "
-          f"(target ≤ 60 s), peak RSS {float(mb):.0f} MB with the simulated record in memory (target ≤ 2 GB)")
+    import os
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "day.npz")
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.getcwd(), os.environ.get("PYTHONPATH", "")]))
+        subprocess.run([sys.executable, "-c", _MAKE_DAY.format(path=path)], check=True, env=env)
+        w, mb, rec_mb = subprocess.run([sys.executable, "-c", _RUN_DAY.format(path=path, engine="compiled")],
+                                       capture_output=True, text=True, check=True, env=env).stdout.split()[-3:]
+    print(f"24 h, 100 Hz IMU, 10 Hz GNSS position + velocity (1.73 M updates), 24 states, no smoother: compiled "
+          f"{float(w):.1f} s (target ≤ 60 s), peak RSS of the navigating process {float(mb):.0f} MB (target ≤ 2 GB; "
+          f"the record's increments alone {float(rec_mb):.0f} MB)")
 
 
 if __name__ == "__main__":

@@ -266,8 +266,13 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima):
         Qi = (Pi * qc) @ Pi.T
         for i in range(n):
             Qi[i, i] += qc[i]
-        Qd = Pi @ Qd @ Pi.T + Qi * (0.5 * ds)
-        Phi = Pi @ Phi
+        if s == 0:
+            # Φ = I, Q_d = 0 so far: Φ_1 and Q_1 themselves (the products with I and 0 are exact, and cost n³)
+            Qd = Qi * (0.5 * ds)
+            Phi = Pi
+        else:
+            Qd = Pi @ Qd @ Pi.T + Qi * (0.5 * ds)
+            Phi = Pi @ Phi
     return Phi, Qd
 
 
@@ -306,8 +311,10 @@ def _kf_update(x, P, z, H, R):
     K = PHT @ SI
     y = z - H @ x
     x1 = x + K @ y
-    I_KH = np.eye(P.shape[0]) - K @ H
-    P1 = (I_KH @ P) @ I_KH.T + (K @ R) @ K.T
+    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ: m·n²
+    # operations instead of n³ (the same numbers to rounding)
+    A = P - K @ PHT.T
+    P1 = A - (A @ H.T) @ K.T + (K @ R) @ K.T
     return x1, 0.5 * (P1 + P1.T), y, S, y @ (SI @ y)
 
 

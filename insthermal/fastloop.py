@@ -1,0 +1,216 @@
+"""The filter's epochs in one compiled call per block: the compiled engine's loop.
+
+:func:`run_epochs` does for a block of epochs what :func:`insthermal.navigate._filter_epoch` does for one — the
+increments less the estimated errors mechanized, the covariance propagated with the epoch's covering noise (filterpy's
+predict equations), the epoch's updates (filterpy's EKF update) from the aiding kinds the product ships (position and
+velocity fixes, ZUPTs, body-velocity constraints), the closed-loop correction and what the run stores — without
+returning to Python between epochs. Same equations, same order; ``tests/test_ekf.py`` checks it against the filterpy
+engine on the same records. Any other :class:`~insthermal.aiding.Measurement` (a user's class), covariance sub-steps
+or a callable residual PSD run epoch by epoch in Python instead.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from insthermal import earth
+from insthermal.ekf import _correct_nav, _kf_predict, _kf_update, _phi_qd
+from insthermal.rotation import quat_to_dcm_1, skew_1
+from insthermal.strapdown import _mechanize_kernel
+
+__all__ = ["KIND_CODES", "run_epochs"]
+
+KIND_CODES = {"position": 0, "velocity": 1, "zupt": 2, "nhc": 3}
+"""The aiding kinds the compiled loop builds measurements for (:attr:`Measurement.kind`)."""
+
+
+@njit(cache=True)
+def _measurement(code, s, t_fix, t_epoch, val, sig, dim):
+    """(z, H, R) of one measurement, as the aiding classes' ``measurement`` builds them."""
+    if code == 0:  # position fix, the INS position moved to the fix's time by its velocity
+        lat, h = s[0], s[2]
+        rn, re = earth.radii(lat)
+        lead = t_fix - t_epoch
+        a0 = lat + s[3] * lead / (rn + h)
+        a1 = s[1] + s[4] * lead / ((re + h) * math.cos(lat))
+        a2 = h - s[5] * lead
+        rn2, re2 = earth.radii(a0)
+        z = np.array([(a0 - val[0]) * (rn2 + a2), (a1 - val[1]) * (re2 + a2) * math.cos(a0), -(a2 - val[2])])
+        H = np.zeros((3, dim))
+        for i in range(3):
+            H[i, i] = 1.0
+        R = np.zeros((3, 3))
+        for i in range(3):
+            R[i, i] = sig[i] ** 2
+        return z, H, R
+    if code == 1 or code == 2:  # velocity fix, ZUPT: v̂ − v_known
+        z = np.array([s[3] - val[0], s[4] - val[1], s[5] - val[2]])
+        H = np.zeros((3, dim))
+        for i in range(3):
+            H[i, 3 + i] = 1.0
+        R = np.zeros((3, 3))
+        for i in range(3):
+            R[i, i] = sig[i] ** 2
+        return z, H, R
+    # body velocity over the measured (finite) components: z = C_bn v̂_n − v_b
+    C_bn = quat_to_dcm_1(s[6:10]).T.copy()
+    v = s[3:6].copy()
+    Hv = C_bn @ skew_1(v)
+    zb = C_bn @ v
+    m = 0
+    for i in range(3):
+        if math.isfinite(val[i]):
+            m += 1
+    z = np.empty(m)
+    H = np.zeros((m, dim))
+    R = np.zeros((m, m))
+    r = 0
+    for i in range(3):
+        if math.isfinite(val[i]):
+            z[r] = zb[i] - val[i]
+            for j in range(3):
+                H[r, 3 + j] = C_bn[i, j]
+                H[r, 6 + j] = Hv[i, j]
+            R[r, r] = sig[i] ** 2
+            r += 1
+    return z, H, R
+
+
+@njit(cache=True)
+def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_g, extra_a, c_att, tau_rot,
+               x, P, qc0, gm_rate, bi_cov, gb, ab, sf, ma, has_sf, ima, rotates,
+               codes, idx, t_meas, val, sig,
+               post, sigo, P_att, P_bg, b_est, a_est, sf_est, ma_est, nis, nis_dof, q_open, q_acc,
+               inn_o, nis_o, skip_o, epoch_o, dof_o, store_prior, prior_state, prior_P, prior_b,
+               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums):
+    """The filter over epochs ``e0 … e0 + E − 1`` (rows ``j0[i] … j1[i]`` of the block's increments).
+
+    ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma`` and ``q_acc`` are updated in place; the
+    per-epoch outputs are written at ``e0 + i``, the update logs at each measurement's global index. Returns
+    ``(x, P, last Φ, last Q_d, elapsed s)``.
+    """
+    n = P.shape[0]
+    E = j0.shape[0]
+    nk = codes.shape[0]
+    Phi = np.eye(n)
+    Qd = np.zeros((n, n))
+    elapsed = 0.0
+    C3 = np.empty((1, 3, 3))
+    f1 = np.empty((1, 3))
+    w1 = np.zeros((1, 3))
+    for i in range(E):
+        k = e0 + i
+        a_, b_ = j0[i], j1[i]
+        cnt = b_ - a_
+        d = np.empty((cnt, 3))
+        v = np.empty((cnt, 3))
+        for r in range(cnt):
+            st = dt if uniform else dk[a_ + r]
+            for c in range(3):
+                d[r, c] = dth[a_ + r, c] - gb[c] * st
+                v[r, c] = dvb[a_ + r, c] - ab[c] * st
+        if rotates:
+            if has_sf:
+                for r in range(cnt):
+                    for c in range(3):
+                        d[r, c] = d[r, c] - sf[c] * d[r, c]
+            if ima >= 0:
+                for r in range(cnt):
+                    d0, d1, d2 = d[r, 0], d[r, 1], d[r, 2]
+                    d[r, 0] = d0 - (ma[0] * d1 + ma[1] * d2)
+                    d[r, 1] = d1 - (ma[2] * d0 + ma[3] * d2)
+                    d[r, 2] = d2 - (ma[4] * d0 + ma[5] * d1)
+        b_est[k, :] = f_mean[k] + gb
+        sums[:] = 0.0
+        _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums)
+        T = cnt * dt
+        qc = qc0.copy()
+        if c_att > 0.0:
+            L = 0.0
+            for r in range(cnt):
+                L += math.sqrt(d[r, 0] ** 2 + d[r, 1] ** 2 + d[r, 2] ** 2)
+            qc[6:9] += (c_att * L) ** 2 * tau_rot / (T * T)
+        for c in range(3):
+            qc[9 + c] += extra_g[i, c]
+            qc[12 + c] += extra_a[i, c]
+            q_acc[c] += extra_g[i, c] * T
+            q_acc[3 + c] += extra_a[i, c] * T
+        q_open[k, :] = q_acc
+        for a in range(3):
+            for c in range(3):
+                C3[0, a, c] = sums[3 * a + c] / cnt
+            f1[0, a] = sums[9 + a] / T
+        if rotates:
+            for c in range(3):
+                acc = 0.0
+                for r in range(cnt):
+                    acc += d[r, c]
+                w1[0, c] = acc / T
+        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima)
+        x, P = _kf_predict(Phi, P, Qd, x)
+        for c in range(3):
+            gb[c] = gb[c] * math.exp(gm_rate[c] * T)
+        elapsed += T
+        if smooth:
+            Phi_o[k] = Phi
+            Pp_o[k] = P
+        had = False
+        for q in range(nk):
+            g = idx[q, k]
+            if g < 0:
+                continue
+            if not had and store_prior:
+                prior_state[k, :] = s[:10]
+                prior_P[k] = P
+                prior_b[k, :] = b_est[k]
+            had = True
+            z, H, R = _measurement(codes[q], s, t_meas[g], t_end[i], val[g], sig[g], n)
+            m = z.shape[0]
+            epoch_o[g] = k
+            dof_o[g] = m
+            finite = True
+            for c in range(m):
+                if not math.isfinite(z[c]):
+                    finite = False
+            if not finite:
+                skip_o[g] = True
+                nis_o[g] = np.nan
+                continue
+            x, P, y, S, nu = _kf_update(x, P, z, H, R)
+            for c in range(m):
+                inn_o[g, c] = y[c]
+            nis_o[g] = nu
+            nis[k] = nu if math.isnan(nis[k]) else nis[k] + nu
+            nis_dof[k] += m
+        if smooth:
+            Pu_o[k] = P
+            x_o[k, :] = x
+        if had:
+            _correct_nav(s, x)
+            for c in range(3):
+                gb[c] += x[9 + c]
+                ab[c] += x[12 + c]
+            if has_sf:
+                for c in range(3):
+                    sf[c] += x[15 + c]
+            if ima >= 0:
+                for c in range(6):
+                    ma[c] += x[ima + c]
+            x = np.zeros(n)
+        if smooth:
+            B_o[k, :] = gb
+        post[k, :] = s[:10]
+        for c in range(n):
+            sigo[k, c] = math.sqrt(P[c, c])
+        for a in range(3):
+            for c in range(3):
+                P_att[k, a, c] = P[6 + a, 6 + c]
+                P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
+        a_est[k, :] = ab
+        sf_est[k, :] = sf
+        if ma_est.shape[0] > 0:
+            ma_est[k, :] = ma
+    return x, P, Phi, Qd, elapsed
