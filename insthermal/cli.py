@@ -42,7 +42,9 @@ def _add_lab_opts(p):
 
 def _add_read_opts(p):
     _add_lab_opts(p)
-    p.add_argument("--gyro-unit", default="deg/h", help=f"unit of gyro columns: {', '.join(GYRO_UNITS)}")
+    p.add_argument("--gyro-unit", default=None,
+                   help=f"unit of gyro columns: {', '.join(GYRO_UNITS)}; default: the one the file's units line "
+                        "declares (# insthermal units: gyro=…), else deg/h")
     p.add_argument("--drop-nan", action="store_true", help="drop rows with missing/NaN/inf values")
     p.add_argument("--skip-s", type=float, default=None, help="drop the first S seconds of each record")
     p.add_argument("--until-s", type=float, default=None, help="drop data after S seconds")
@@ -306,6 +308,9 @@ def _cmd_compensate(a):
 
     check_outputs([a.output], [a.record, a.model], files=[(a.output, "-o")])
     m = load_model(a.model)
+    from insthermal.fileio import declared_units, resolve_unit
+
+    a.gyro_unit = resolve_unit(declared_units(a.record), "gyro", a.gyro_unit, "deg/h", "--gyro-unit", a.record)
     factor = gyro_unit_factor(a.gyro_unit)
     from insthermal.records import parse_column_map, to_celsius
 

@@ -47,9 +47,11 @@ def add_navigate_parser(sub, add_lab_opts):
                          "override single values")
     add_lab_opts(nv)
     nv.add_argument("--gyro-unit", default=None,
-                    help=f"gyro rate unit: {', '.join(GYRO_UNITS)} (default: the --imu specification's, or deg/h)")
+                    help=f"gyro rate unit: {', '.join(GYRO_UNITS)} (default: the --imu specification's, or the file's "
+                         "units line, else deg/h)")
     nv.add_argument("--accel-unit", default=None,
-                    help="accelerometer unit: m/s2, g, mg (default: the --imu specification's, or m/s2)")
+                    help="accelerometer unit: m/s2, g, mg (default: the --imu specification's, or the file's units "
+                         "line, else m/s2)")
     nv.add_argument("--increments", action="store_true",
                     help="the IMU columns are angle (rad) and velocity (m/s) increments over each row's interval")
     nv.add_argument("--position", default=None, metavar="FIX.csv",
@@ -248,9 +250,16 @@ def _navigate_inputs(a):
         from insthermal.imuspec import load_imu_spec
 
         spec = load_imu_spec(a.imu)
-    for k in ("gyro_unit", "accel_unit"):
-        if getattr(a, k) is None:
-            setattr(a, k, getattr(spec, k) if spec is not None else DEFAULTS[k])
+    # the record's units: the option, else the specification's [record]; either must agree with the file's units
+    # line; else the file's; else the defaults
+    from insthermal.fileio import declared_units, resolve_unit
+
+    declared = {} if a.increments else declared_units(a.record)
+    for k, key in (("gyro_unit", "gyro"), ("accel_unit", "accel")):
+        given, opt = getattr(a, k), f"--{k.replace('_', '-')}"
+        if given is None and spec is not None:
+            given, opt = getattr(spec, k), f"--imu {a.imu} ([record] {k})"
+        setattr(a, k, resolve_unit(declared, key, given, DEFAULTS[k], opt, a.record))
     rec = read_nav_csv(a.record, gyro_unit=a.gyro_unit, accel_unit=a.accel_unit, increments=a.increments,
                        columns=parse_column_map(a.columns), temperature_unit=a.temperature_unit,
                        time_format=a.time_format)

@@ -40,8 +40,10 @@ from insthermal.fileio import (  # noqa: F401  (re-exported: the names lived her
     _read_time_column,
     atomic_write,
     check_outputs,
+    declared_units,
     parse_column_map,
     read_table_csv,
+    resolve_unit,
     rewrite_record_csv,
     write_columns_csv,
     write_json,
@@ -235,7 +237,7 @@ class ThermalRecord:
         return self.select(m)
 
 
-def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, until_s=None, carry=True,
+def read_record_csv(path, gyro_unit=None, drop_nonfinite=False, skip_s=None, until_s=None, carry=True,
                     columns=None, temperature_unit="C", time_format="s"):
     """Read a record CSV.
 
@@ -244,8 +246,9 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     path : str or path-like
         CSV with a header row and columns ``time_s``, ``temperature_c``, ``gyro_x``,
         ``gyro_y``, ``gyro_z``; other columns are carried through.
-    gyro_unit : str
-        Unit of the gyro columns (see :func:`insthermal.units.gyro_unit_factor`).
+    gyro_unit : str, optional
+        Unit of the gyro columns (see :func:`insthermal.units.gyro_unit_factor`). Default: the one the file's
+        units line declares (a file insthermal wrote), else deg/h; given, it must agree with that line.
     drop_nonfinite : bool
         Drop rows with missing/NaN/inf numbers (with a warning) instead of raising.
     skip_s, until_s : float, optional
@@ -263,9 +266,10 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     -------
     ThermalRecord
     """
+    name = str(path)
+    gyro_unit = resolve_unit(declared_units(path, name), "gyro", gyro_unit, "deg/h", "--gyro-unit", name)
     factor = gyro_unit_factor(gyro_unit)
     unit = canonical_gyro_unit(gyro_unit)
-    name = str(path)
     req = REQUIRED_COLUMNS if time_format != "iso" else REQUIRED_COLUMNS[1:]
     header, d, extra = read_table_csv(path, req, carry=carry, name=name, columns=columns)
     if time_format == "iso":
@@ -293,7 +297,7 @@ def read_record_csv(path, gyro_unit="deg/h", drop_nonfinite=False, skip_s=None, 
     return rec
 
 
-def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g"):
+def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g", units=False):
     """Write a record back in its own column order and gyro unit.
 
     Parameters
@@ -305,6 +309,9 @@ def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g"):
     added : dict of str → ndarray, optional
         Columns appended after the original ones; float arrays are written in the
         record's gyro unit if their name starts with ``bias_``, else as given.
+    units : bool
+        Also write its units sidecar (:func:`insthermal.fileio.write_units`: the gyro unit), which every reader
+        checks.
     """
     factor = gyro_unit_factor(record.gyro_unit)
     g = (record.gyro if gyro is None else np.asarray(gyro)) / factor
@@ -328,6 +335,10 @@ def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g"):
         w = csv.writer(fh)
         w.writerow(header)
         w.writerows(zip(*columns, strict=True))
+    if units:
+        from insthermal.fileio import write_units
+
+        write_units(path, gyro=record.gyro_unit)
 
 
 def block_average(t_s, temp_c, gyro, period_s=1.0, min_fill=0.5):
@@ -537,7 +548,7 @@ class NavRecord:
         return cls(t, dth, dv, temp_c, dt, name, tol)
 
 
-def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False, columns=None, temperature_unit="C",
+def read_nav_csv(path, gyro_unit=None, accel_unit=None, increments=False, columns=None, temperature_unit="C",
                  time_format="s"):
     """Read a navigation record CSV.
 
@@ -546,11 +557,11 @@ def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False, c
     path : str or path-like
         Columns ``time_s, gyro_x, gyro_y, gyro_z, accel_x, accel_y, accel_z[, temperature_c]``;
         other columns are ignored.
-    gyro_unit : str
+    gyro_unit : str, optional
         Unit of the gyro rate columns (:func:`insthermal.units.gyro_unit_factor`); ignored with
-        ``increments``.
-    accel_unit : str
-        ``m/s2``, ``g`` or ``mg``; ignored with ``increments``.
+        ``increments``. Default: the file's units line, else deg/h; given, it must agree with that line.
+    accel_unit : str, optional
+        ``m/s2``, ``g`` or ``mg``; ignored with ``increments``. Default: the file's units line, else m/s2.
     increments : bool
         The columns are angle (rad) and velocity (m/s) increments over the interval ending at
         each time stamp, not rates.
@@ -563,9 +574,15 @@ def read_nav_csv(path, gyro_unit="deg/h", accel_unit="m/s2", increments=False, c
     """
     from insthermal.units import accel_unit_factor
 
+    name = str(path)
+    declared = declared_units(path, name)
+    if increments and ({"gyro", "accel"} & set(declared)):
+        raise ValueError(f"{name}: its units line declares rates ({', '.join(f'{k}={v}' for k, v in declared.items())})"
+                         ", but --increments reads the columns as increments")
+    gyro_unit = resolve_unit(declared, "gyro", gyro_unit, "deg/h", "--gyro-unit", name)
+    accel_unit = resolve_unit(declared, "accel", accel_unit, "m/s2", "--accel-unit", name)
     gf = gyro_unit_factor(gyro_unit)
     af = accel_unit_factor(accel_unit)
-    name = str(path)
     req = NAV_COLUMNS if time_format != "iso" else NAV_COLUMNS[1:]
     _, d, _ = read_table_csv(path, req, optional=("temperature_c",), name=name, columns=columns)
     if time_format == "iso":

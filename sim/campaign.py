@@ -248,7 +248,7 @@ def _write_run(d, rec, aiding):
     for i, a in enumerate("xyz"):
         cols[f"accel_{a}"] = f[:, i]
     cols["temperature_c"] = rec.temp_c
-    write_columns_csv(d / "imu.csv", cols)
+    write_columns_csv(d / "imu.csv", cols, units={"gyro": "deg/h", "accel": "m/s2"})
     files = {}
     for a in aiding:
         if a.kind == "position":
@@ -299,7 +299,7 @@ def write_records(res: ScenarioResult, outdir):
         tcols[f"gyro_bias_thermal_{a}_dph"] = truth.gyro_thermal[:, i] / K
     write_columns_csv(d / "truth.csv", tcols)
     if r.get("calibration") is not None:
-        write_record_csv(d / "calibration.csv", r["calibration"].record, fmt="%.17g")
+        write_record_csv(d / "calibration.csv", r["calibration"].record, fmt="%.17g", units=True)
     for key, m in r.get("models", {}).items():
         m.save(d / f"model_{key.replace('-', '_')}.json")
     scn = res.scenario

@@ -178,6 +178,10 @@ def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
     assert r.returncode == 0, r.stderr
     summ = json.loads(r.stdout)
     rec = out / "records"
+    # the records say their units beside them: what fit and navigate read without a unit option
+    assert json.loads((rec / "calibration.units.json").read_text())["gyro"] == "rad/s"
+    assert {k: v for k, v in json.loads((rec / "imu.units.json").read_text()).items() if k in ("gyro", "accel")} \
+        == {"gyro": "deg/h", "accel": "m/s2"}
     cmds = [line for line in (rec / "commands.txt").read_text().splitlines() if line.startswith("insthermal")]
     nav = next(c for c in cmds if c.endswith("-o nav_rbf_ekf")).split()[1:]
     r = subprocess.run(exe + nav, cwd=rec, capture_output=True, text=True)

@@ -1,6 +1,7 @@
 """Unit paths (issue #13): every gyro and temperature unit, lab files with their own column names."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -68,3 +69,78 @@ def test_iso_time_stamps_and_a_lab_file_as_it_is(arrays, tmp_path):
     np.testing.assert_allclose(np.diff(r.t_s), 1.0, atol=1e-6)
     with pytest.raises(ValueError, match="--columns names nope, not in the header"):
         read_record_csv(p, columns={"time_s": "nope"})
+
+
+def _warmup(n=7200):
+    t = np.arange(n) * 1.0
+    T = 20.0 + 15.0 * (1 - np.exp(-t / 900.0))
+    g = np.column_stack([0.3 * (T - 20), -0.2 * (T - 20), 0.25 * (T - 20)]) * DPH_TO_RPS_ + 1e-5
+    g = g + 0.002 * DPH_TO_RPS_ * np.random.default_rng(1).standard_normal(g.shape)
+    return t, T, g
+
+
+DPH_TO_RPS_ = math.radians(1.0) / 3600.0
+
+
+def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
+    """A record written in rad/s (as simulate --records writes calibration.csv) carries its units beside it: fit
+    without --gyro-unit reads rad/s, a --gyro-unit that disagrees is refused naming both, and navigate's record
+    the same (#22 class 3)."""
+    import json
+
+    from insthermal.cli import main
+    from insthermal.fileio import units_path
+    from insthermal.records import ThermalRecord, read_record_csv, write_record_csv
+
+    t, T, g = _warmup()
+    p = tmp_path / "calibration.csv"
+    write_record_csv(p, ThermalRecord(t, T, g, gyro_unit="rad/s"), fmt="%.17g", units=True)
+    side = units_path(p)
+    assert side.name == "calibration.units.json" and json.loads(side.read_text())["gyro"] == "rad/s"
+    assert np.allclose(read_record_csv(p).gyro, g, rtol=1e-12, atol=0)
+    assert main(["fit", str(p), "-o", str(tmp_path / "a.json")]) == 0
+    assert main(["fit", str(p), "-o", str(tmp_path / "b.json"), "--gyro-unit", "rad/s"]) == 0
+    a, b = (json.loads((tmp_path / f"{x}.json").read_text()) for x in "ab")
+    assert a["axes"] == b["axes"]
+    capsys.readouterr()
+    assert main(["fit", str(p), "-o", str(tmp_path / "c.json"), "--gyro-unit", "deg/h"]) == 2
+    err = capsys.readouterr().err
+    assert "declares gyro=rad/s, but --gyro-unit says deg/h" in err and not (tmp_path / "c.json").exists()
+    # a sidecar that is not one, or names an unknown unit, is refused by name
+    side.write_text('{"format": "insthermal-units", "file": "calibration.csv", "gyro": "rpm"}')
+    with pytest.raises(ValueError, match="units line gyro"):
+        read_record_csv(p)
+    side.write_text("[1, 2]")
+    with pytest.raises(ValueError, match="not an insthermal units file"):
+        read_record_csv(p)
+
+
+def test_a_units_line_in_the_file_is_honoured_and_kept(tmp_path, capsys):
+    """A record opening with comment lines (a logger's notes, a units line) is read from its header on, in the
+    declared unit; compensate copies those lines byte for byte."""
+    from insthermal.cli import main
+    from insthermal.fileio import write_columns_csv
+    from insthermal.records import read_nav_csv, read_record_csv
+
+    t, T, g = _warmup()
+    p = tmp_path / "lab.csv"
+    write_columns_csv(p, {"time_s": t, "temperature_c": T, "gyro_x": g[:, 0] * 1e3, "gyro_y": g[:, 1] * 1e3,
+                          "gyro_z": g[:, 2] * 1e3})
+    body = p.read_bytes()
+    pre = b"# logger 7, bench B\r\n# insthermal units: gyro=mrad/s\n"
+    p.write_bytes(pre + body)
+    assert np.allclose(read_record_csv(p).gyro, g, rtol=1e-12)
+    assert main(["fit", str(p), "-o", str(tmp_path / "m.json")]) == 0
+    assert main(["compensate", str(p), "-m", str(tmp_path / "m.json"), "-o", str(tmp_path / "c.csv")]) == 0
+    assert (tmp_path / "c.csv").read_bytes().startswith(pre + b"time_s,")
+    nav = tmp_path / "imu.csv"
+    n = 300
+    write_columns_csv(nav, {"time_s": (np.arange(n) + 1) / 10.0, "gyro_x": np.full(n, 11.52), "gyro_y": np.zeros(n),
+                            "gyro_z": np.full(n, -9.67), "accel_x": np.zeros(n), "accel_y": np.zeros(n),
+                            "accel_z": np.full(n, -1.0)})
+    nav.write_bytes(b"# insthermal units: gyro=deg/h, accel=g\n" + nav.read_bytes())
+    assert read_nav_csv(nav).f_ib_b[0, 2] == pytest.approx(-9.80665)
+    with pytest.raises(ValueError, match="declares accel=g, but --accel-unit says m/s2"):
+        read_nav_csv(nav, accel_unit="m/s2")
+    with pytest.raises(ValueError, match="declares rates .* but --increments"):
+        read_nav_csv(nav, increments=True)
