@@ -28,8 +28,47 @@ def _finish(fig, path):
     return fig
 
 
+def _linear_errors(axes, series, sigma, k, labels, unit):
+    """Errors per variant on linear axes with ±3σ bands; a variant far larger than the rest (``none``, free
+    inertial) is drawn to the frame's edge and its RMS said in the legend instead of flattening the others."""
+    sigma = sigma or {}
+    t_of = {name: np.asarray(t) / 60.0 for name, (t, _) in series.items()}
+    e_of = {name: np.asarray(e, dtype=float) * k for name, (_, e) in series.items()}
+    lim = np.zeros(len(axes))
+    for name, e in e_of.items():
+        if name == "none" and len(series) > 1:
+            continue
+        for i in range(len(axes)):
+            y = np.abs(e[:, i][np.isfinite(e[:, i])])
+            if y.size:
+                lim[i] = max(lim[i], float(np.percentile(y, 99.5)))
+            if name in sigma and np.isfinite(sigma[name][:, i]).any():
+                lim[i] = max(lim[i], float(np.nanpercentile(3 * np.asarray(sigma[name])[:, i] * k, 99.5)))
+    for j, name in enumerate(series):
+        st, e, t = _style(name, j), e_of[name], t_of[name]
+        for i, ax in enumerate(axes):
+            big = lim[i] > 0 and np.nanmax(np.abs(e[:, i])) > 1.3 * lim[i]
+            lab = name + (f" (RMS {np.sqrt(np.nanmean(e[:, i] ** 2)):.3g} {unit}, off scale)" if big else "")
+            ax.plot(t, e[:, i], label=lab, lw=1.0, **st)
+            if name in sigma and np.isfinite(sigma[name][:, i]).any():
+                s3 = 3 * np.asarray(sigma[name])[:, i] * k
+                ax.fill_between(t, -s3, s3, color=st["color"], alpha=0.12, lw=0)
+    for i, (ax, lab) in enumerate(zip(axes, labels, strict=True)):
+        if lim[i] > 0:
+            ax.set_ylim(-1.3 * lim[i], 1.3 * lim[i])
+        ax.axhline(0, color="k", lw=0.6)
+        ax.set_ylabel(f"{lab} error [{unit}]")
+        ax.set_title(f"{lab} error, bands ±3σ of the filter", fontsize=9)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=min(len(series), 3), loc="upper left")
+    axes[-1].set_xlabel("time [min]")
+
+
 def attitude_errors(series, path=None, unit="arcmin", title=None, sigma=None):
-    """Roll, pitch and yaw errors per variant (symmetric-log scale, so that ``none`` does not flatten the rest).
+    """Roll, pitch and yaw errors per variant on linear axes, with the filter's ±3σ bands.
+
+    Angle errors are wrapped to ±180° first. A variant far beyond the others (``none``) runs off the frame,
+    its RMS in the legend, so that the filtered variants and their bands stay readable.
 
     Parameters
     ----------
@@ -41,27 +80,10 @@ def attitude_errors(series, path=None, unit="arcmin", title=None, sigma=None):
         1σ of roll, pitch, yaw in degrees (±3σ bands).
     """
     k = 60.0 if unit == "arcmin" else 1.0
-    fig, axes = _figure(3, 1, figsize=(9, 7.5), sharex=True)
-    sigma = sigma or {}
-    small = []
-    for j, (name, (t, e)) in enumerate(series.items()):
-        st = _style(name, j)
-        for i, ax in enumerate(axes):
-            y = np.asarray(e)[:, i] * k
-            ax.plot(np.asarray(t) / 60.0, y, label=name, lw=1.0, **st)
-            if name in sigma and np.isfinite(sigma[name][:, i]).any():
-                s3 = 3 * np.asarray(sigma[name])[:, i] * k
-                ax.fill_between(np.asarray(t) / 60.0, -s3, s3, color=st["color"], alpha=0.1, lw=0)
-            if name != "none":
-                small.append(np.nanpercentile(np.abs(y), 50))
-    lin = max(min(small) if small else 1.0, 1e-3)
-    for ax, lab in zip(axes, ("roll", "pitch", "yaw"), strict=True):
-        ax.set_yscale("symlog", linthresh=lin)
-        ax.set_ylabel(f"{lab} error [{unit}]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(ncol=len(series), fontsize=8)
-    axes[-1].set_xlabel("time [min]")
-    fig.suptitle(title or "attitude errors (symmetric log scale; bands ±3σ of the filter)")
+    fig, axes = _figure(3, 1, figsize=(9, 8), sharex=True)
+    wrapped = {n: (t, (np.asarray(e, dtype=float) + 180.0) % 360.0 - 180.0) for n, (t, e) in series.items()}
+    _linear_errors(axes, wrapped, sigma, k, ("roll", "pitch", "yaw"), unit)
+    fig.suptitle(title or "attitude errors (bands ±3σ of the filter)")
     return _finish(fig, path)
 
 
@@ -108,15 +130,16 @@ def bias_tracking(t_s, truth_dph, estimates, path=None, sigma=None, title=None, 
     return _finish(fig, path)
 
 
-def temperature_profile(t_s, temps_c, path=None):
+def temperature_profile(t_s, temps_c, path=None, title=None):
     """Temperatures of the run (dict of label → (K,) °C)."""
-    fig, ax = _figure(figsize=(9, 3.5))
+    fig, ax = _figure(figsize=(9, 3.8))
     for name, T in temps_c.items():
         ax.plot(np.asarray(t_s) / 60.0, T, label=name)
     ax.set_xlabel("time [min]")
     ax.set_ylabel("temperature [°C]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    ax.set_title(title or "temperatures of the run: ambient, the unit's nodes and its sensor", fontsize=10)
     return _finish(fig, path)
 
 
@@ -160,33 +183,40 @@ def navigation_solution(sol, path=None):
     from insthermal.units import DPH_TO_RPS
 
     t = (sol.t_s - sol.t_s[0]) / 60.0
-    fig, axes = _figure(3, 1, figsize=(9, 8), sharex=True)
-    rpy = np.degrees(sol.rpy)
-    srpy = np.degrees(sol.sigma_rpy())
+    fig, axes = _figure(4, 1, figsize=(9, 10), sharex=True)
+    # yaw unwrapped (no jump at ±180°), each angle as its change from the start
+    rpy = np.degrees(np.unwrap(sol.rpy, axis=0))
+    srpy = np.degrees(sol.sigma_rpy()) * 60.0
     for i, lab in enumerate(("roll", "pitch", "yaw")):
-        axes[0].plot(t, rpy[:, i] - rpy[0, i], lw=1.0, label=f"{lab} − {rpy[0, i]:.2f}°")
+        axes[0].plot(t, rpy[:, i] - rpy[0, i], lw=1.0, label=f"{lab} − {np.degrees(sol.rpy[0, i]):.2f}°")
         if np.isfinite(srpy[:, i]).any():
-            axes[0].fill_between(t, rpy[:, i] - rpy[0, i] - 3 * srpy[:, i], rpy[:, i] - rpy[0, i] + 3 * srpy[:, i],
-                                 alpha=0.15)
-    axes[0].set_ylabel("attitude change [deg]\n(band ±3σ)")
+            axes[1].semilogy(t, 3 * srpy[:, i], lw=1.0, label=f"3σ {lab}")
+    axes[0].set_ylabel("attitude change [deg]")
+    axes[0].set_title("attitude (yaw unwrapped), as the change from the start", fontsize=9)
     axes[0].legend(fontsize=8, ncol=3)
+    axes[1].set_ylabel("attitude 3σ [arcmin]")
+    axes[1].set_title("the filter's attitude uncertainty (3σ)", fontsize=9)
+    if np.isfinite(srpy).any():
+        axes[1].legend(fontsize=8, ncol=3)
     b = sol.gyro_bias / DPH_TO_RPS
     for i, a in enumerate("xyz"):
-        axes[1].plot(t, b[:, i], lw=1.0, label=f"gyro {a}: f(T) + b̂")
+        axes[2].plot(t, b[:, i], lw=1.0, label=f"gyro {a}: f(T) + b̂")
         s = sol.sigma[:, 9 + i] / DPH_TO_RPS
         if np.isfinite(s).any():
-            axes[1].fill_between(t, b[:, i] - 3 * s, b[:, i] + 3 * s, alpha=0.15)
-    axes[1].set_ylabel("gyro bias removed [deg/h]\n(band ±3σ of b̂)")
-    axes[1].legend(fontsize=8, ncol=3)
+            axes[2].fill_between(t, b[:, i] - 3 * s, b[:, i] + 3 * s, alpha=0.15)
+    axes[2].set_ylabel("gyro bias removed [deg/h]")
+    axes[2].set_title("gyro bias removed, f(T) + b̂ (bands ±3σ of b̂)", fontsize=9)
+    axes[2].legend(fontsize=8, ncol=3)
     ok = np.isfinite(sol.nis)
     if ok.any():
-        axes[2].semilogy(t[ok], np.maximum(sol.nis[ok], 1e-6), ".", ms=2, label="NIS")
+        axes[3].semilogy(t[ok], np.maximum(sol.nis[ok], 1e-6), ".", ms=2, label="NIS")
         dof = int(np.median(sol.nis_dof[ok]))
         lo, hi = chi2.ppf([0.025, 0.975], dof)
-        axes[2].axhline(lo, color="k", lw=0.8, ls="--", label=f"95 % χ²({dof}) band")
-        axes[2].axhline(hi, color="k", lw=0.8, ls="--")
-        axes[2].legend(fontsize=8)
-    axes[2].set_ylabel("NIS [-]")
+        axes[3].axhline(lo, color="k", lw=0.8, ls="--", label=f"95 % χ²({dof}) band")
+        axes[3].axhline(hi, color="k", lw=0.8, ls="--")
+        axes[3].legend(fontsize=8)
+    axes[3].set_ylabel("NIS [-]")
+    axes[3].set_title("normalised innovation squared of each epoch's updates", fontsize=9)
     axes[-1].set_xlabel("time since start [min]")
     fig.suptitle(f"{sol.info.get('name', 'solution')}: {'filtered' if sol.info.get('filter') else 'free inertial'}")
     for ax in axes:
@@ -206,7 +236,7 @@ def _thermal_samples(model, record, average_s=None):
     return t, T, rate, g / DPH_TO_RPS
 
 
-def bias_temperature_map(model, records, path=None, title=None, test=None):
+def bias_temperature_map(model, records, path=None, title=None, test=None, compare=None, compare_label="before"):
     """The figure a thermal engineer reads first: gyro bias against temperature, one panel per axis.
 
     Calibration samples (averaged as for the fit; heating red, cooling blue, so that hysteresis shows),
@@ -221,6 +251,10 @@ def bias_temperature_map(model, records, path=None, title=None, test=None):
     path : str, optional
     title : str, optional
     test : ThermalRecord, optional
+    compare : ThermalBiasModel or SelectedModel, optional
+        Another model drawn over the same samples (before/after a recalibration: one figure, two curves), each
+        curve aligned to the samples' level.
+    compare_label : str
     """
     import warnings as _w
 
@@ -247,6 +281,14 @@ def bias_temperature_map(model, records, path=None, title=None, test=None):
             pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
             # each run's level is its own (turn-on bias): align the samples to the curve on that run
             samples.append((T, rate, g - (g - pred).mean(axis=0)))
+        other = None
+        if compare is not None:
+            pc = compare.predict(grid, temp_rate_cps=np.zeros_like(grid)) if uses_rate else compare.predict(grid)
+            pc = pc / DPH_TO_RPS
+            # the same level as the main curve over the samples' range (each model carries its own level)
+            Ts = np.concatenate([x[0] for x in samples])
+            m = (grid >= Ts.min()) & (grid <= Ts.max())
+            other = pc - (pc[m] - curve[m]).mean(axis=0) if m.any() else pc
         if test is not None:
             t, T, rate, g = _thermal_samples(model, test, avg)
             pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
@@ -260,6 +302,8 @@ def bias_temperature_map(model, records, path=None, title=None, test=None):
             ax.plot(T[~heat], g[~heat, i], ".", ms=2, color="#1f77b4", alpha=0.35)
         if test is not None:
             ax.plot(test_s[0], test_s[1][:, i], ".", ms=2, color="0.5", alpha=0.3)
+        if other is not None:
+            ax.plot(grid, other[:, i], color="#ff7f0e", lw=1.5, ls="-.", label=compare_label)
         ax.plot(grid[inside], curve[inside, i], "k", lw=1.8, label="fitted f(T)")
         for side in (grid < lo, grid > hi):
             ax.plot(grid[side], curve[side, i], "k--", lw=1.2)
@@ -276,6 +320,8 @@ def bias_temperature_map(model, records, path=None, title=None, test=None):
                Line2D([], [], color="k", ls="--", label="extrapolation")]
     if test is not None:
         handles.append(Line2D([], [], color="0.5", marker=".", ls="", label="test record"))
+    if other is not None:
+        handles.append(Line2D([], [], color="#ff7f0e", ls="-.", label=compare_label))
     axes[2].legend(handles=handles, fontsize=8, loc="best")
     fig.suptitle(title or f"bias against temperature ({avg:g} s averages); shaded: the calibrated range")
     return _finish(fig, path)
@@ -330,34 +376,40 @@ def residual_vs_temperature(temp_c, residual_dph, path=None, title=None, calibra
     for i, ax in enumerate(axes):
         if calibrated is not None:
             ax.axvspan(*calibrated, color="#2ca02c", alpha=0.07, lw=0)
-        ax.plot(T, np.asarray(residual_dph)[:, i], ".", ms=2, alpha=0.4)
+        r = np.asarray(residual_dph, dtype=float)[:, i]
+        ax.plot(T, r, ".", ms=1.5, alpha=0.2, color="0.5", label="samples")
+        # binned means (0.5 °C, or 40 bins over a wide range) with their standard errors: the pattern a model misses
+        ok = np.isfinite(T) & np.isfinite(r)
+        if ok.sum() > 10:
+            width = max(0.5, float(np.ptp(T[ok])) / 40.0)
+            b = np.floor(T[ok] / width)
+            u, inv, cnt = np.unique(b, return_inverse=True, return_counts=True)
+            m = np.bincount(inv, r[ok]) / cnt
+            sd = np.sqrt(np.maximum(np.bincount(inv, r[ok] ** 2) / cnt - m**2, 0.0) / np.maximum(cnt - 1, 1))
+            keep = cnt >= 5
+            ax.errorbar((u[keep] + 0.5) * width, m[keep], yerr=2 * sd[keep], fmt="o-", ms=3, lw=1.2, color="C3",
+                        label=f"mean per {width:.2g} °C (±2 SE)")
+            # scaled to the means (the pattern), not to the samples' noise, which runs off the frame
+            lim = float(np.nanmax(np.abs(m[keep]) + 2 * sd[keep])) if keep.any() else 0.0
+            if lim > 0:
+                ax.set_ylim(-3.0 * lim, 3.0 * lim)
         ax.axhline(0, color="k", lw=0.8)
         ax.set_xlabel("temperature [°C]")
         ax.set_title(f"gyro {'xyz'[i]}", fontsize=10)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("residual ω − f(T), level removed [deg/h]")
-    fig.suptitle(title or "residual against temperature (shaded: the calibrated range)")
+    axes[2].legend(fontsize=8, loc="best")
+    fig.suptitle(title or "residual against temperature: binned means (±2 SE) over the samples (grey, off the frame "
+                          "where noisy); shaded: the calibrated range")
     return _finish(fig, path)
 
 
 def position_errors(series, path=None, title=None, sigma=None):
-    """North, east, down position errors per variant (symmetric log), with ±3σ where given (m)."""
-    fig, axes = _figure(3, 1, figsize=(9, 7), sharex=True)
-    sigma = sigma or {}
-    for j, (name, (t, e)) in enumerate(series.items()):
-        st = _style(name, j)
-        for i, ax in enumerate(axes):
-            ax.plot(np.asarray(t) / 60.0, np.asarray(e)[:, i], lw=1.0, label=name, **st)
-            if name in sigma:
-                s3 = 3 * np.asarray(sigma[name])[:, i]
-                ax.fill_between(np.asarray(t) / 60.0, -s3, s3, color=st["color"], alpha=0.1, lw=0)
-    for ax, lab in zip(axes, ("north", "east", "down"), strict=True):
-        ax.set_yscale("symlog", linthresh=1.0)
-        ax.set_ylabel(f"{lab} error [m]")
-        ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, ncol=len(series))
-    axes[-1].set_xlabel("time [min]")
-    fig.suptitle(title or "position errors (symmetric log scale; bands ±3σ)")
+    """North, east, down position errors per variant on linear axes, with ±3σ where given (m); a variant far
+    beyond the others runs off the frame, its RMS in the legend."""
+    fig, axes = _figure(3, 1, figsize=(9, 8), sharex=True)
+    _linear_errors(axes, series, sigma, 1.0, ("north", "east", "down"), "m")
+    fig.suptitle(title or "position errors (bands ±3σ of the filter)")
     return _finish(fig, path)
 
 

@@ -205,7 +205,7 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
         filt = {k: v.solution for k, v in res.variants.items() if v.solution is not None and v.solution.info["filter"]}
         plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()},
                               out / "attitude_errors.png",
-                              title=f"attitude errors (symmetric log scale; bands ±3σ)\n{what}",
+                              title=f"attitude errors (bands ±3σ)\n{what}",
                               sigma={k: np.degrees(s.sigma_rpy()) for k, s in filt.items()})
         any_v = next(iter(res.variants.values()))
         est = {k: v.gyro_bias_est_dph for k, v in res.variants.items() if k != "none"}
@@ -213,7 +213,7 @@ def write_outputs(res: ScenarioResult, outdir, extra=None):
                             sigma={k: s.sigma[:, 9:12] / DPH_TO_RPS for k, s in filt.items()},
                             title=f"gyro bias: true total bias and f(T) + b̂ removed (bands ±3σ)\n{what}")
         plots.position_errors({k: (v.t_s, v.pos_err_m) for k, v in res.variants.items()}, out / "position_errors.png",
-                              title=f"position errors (symmetric log scale; bands ±3σ)\n{what}",
+                              title=f"position errors (bands ±3σ)\n{what}",
                               sigma={k: s.sigma[:, 0:3] for k, s in filt.items()})
         if scn["trajectory"]["kind"] == "manoeuvre":
             tr = res.records["trajectory"]

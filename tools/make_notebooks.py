@@ -134,9 +134,11 @@ cfg = EKFConfig(gyro_arw=1e-8, accel_vrw=1e-6, gyro_bias_sigma=(0.02 * DPH_TO_RP
 st = run_closed_loop(tr, imu, sol, sensor_reading(sol), None, cfg, "zupt", 1.0, 0.001)
 fig, ax = plt.subplots(1, 2, figsize=(12, 3.8))
 for i in range(3):
-    ax[0].plot(st.t_s / 60, st.gyro_bias_err[:, i] / DPH_TO_RPS, label=f"{'xyz'[i]} (N, E, D)")
+    ax[0].plot(st.t_s / 60, st.gyro_bias_err[:, i] / DPH_TO_RPS, label=f"{'xyz'[i]} ({'NED'[i]}), band ±1σ")
     ax[0].fill_between(st.t_s / 60, -st.sigma[:, 9 + i] / DPH_TO_RPS, st.sigma[:, 9 + i] / DPH_TO_RPS, alpha=0.15)
 ax[0].set_ylabel("bias error [deg/h]"); ax[0].set_xlabel("time [min]"); ax[0].legend()
+ax[0].set_title("parked, ZUPT: gyro bias error per axis (body = N, E, D here)", fontsize=10)
+ax[1].set_title("heading error: it settles at ε_E / (Ω cos L) (dashed)", fontsize=10)
 ax[1].plot(st.t_s / 60, st.att_err[:, 2] / ARCMIN); ax[1].axhline(-0.01 / 11.52 * 180 / np.pi * 60, ls="--", c="k")
 ax[1].set_ylabel("heading error [arcmin]"); ax[1].set_xlabel("time [min]");'''),
     ("md", "## Manoeuvring with position fixes: everything converges"),
@@ -186,7 +188,9 @@ for v in s["variants"]:
     print(f"{v:<10}", "  ".join(f"{k} rms {60 * a[k]['rms']:.3f}′" for k in ("roll", "pitch", "yaw")))
 print("RBF drift reduction:", {k: round(x, 1) for k, x in s["rbf"]["drift_reduction"].items()})'''),
     ("code", '''# plots return matplotlib Figures (no pyplot state): a cell shows the Figure it ends with
-plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()})'''),
+filt = {k: v.solution for k, v in res.variants.items() if v.solution is not None and v.solution.info["filter"]}
+plots.attitude_errors({k: (v.t_s, v.att_err_deg) for k, v in res.variants.items()},
+                      sigma={k: np.degrees(sol.sigma_rpy()) for k, sol in filt.items()})'''),
     ("code", '''v0 = res.variants["rbf+ekf"]
 plots.bias_tracking(v0.t_s, v0.gyro_bias_true_dph, {k: v.gyro_bias_est_dph for k, v in res.variants.items()
                                                      if k != "none"})'''),
@@ -250,14 +254,14 @@ for v in ("rbf", "rbf+ekf"):
           "recalibrated", [round(60 * b[x]["rms"], 3) for x in ("roll", "pitch", "yaw")])'''),
     ("md", "## The bias–temperature map before and after\n\nThe same calibration samples (the 20 °C bench run); "
            "the recalibrated curve has moved towards what the field run at 25 °C saw."),
-    ("code", '''cal = field_run.records["calibration"] or bench_run.records["calibration"]
-bench = field_run.rbf["bench_model"]
-plots.bias_temperature_map(bench, [cal.record], title="bench model (fitted at 20 °C) on its calibration samples")'''),
-    ("code", '''recal = field_run.rbf["model"]
+    ("code", '''bench = field_run.rbf["bench_model"]
+recal = field_run.rbf["model"]
 for ax, r in recal.report["axes"].items():
     print(ax, "updated" if r["recalibrated"] else "kept", "—", r["why"])
-plots.bias_temperature_map(recal, [bench_run.records["calibration"].record],
-                           title="recalibrated on one field run at 25 °C (samples: the 20 °C bench run)")'''),
+plots.bias_temperature_map(recal, [bench_run.records["calibration"].record], compare=bench,
+                           compare_label="before: the bench model (20 °C)",
+                           title="before and after: recalibrated on one field run at 25 °C (samples: the 20 °C "
+                                 "bench run)")'''),
     ("code", '''red_b = np.array(list(sb["rbf"]["drift_reduction"].values()))
 red_f = np.array(list(sf["rbf"]["drift_reduction"].values()))
 assert np.all(red_f >= 0.95 * red_b) and np.all(red_f[:2] >= 2 * red_b[:2])
