@@ -21,7 +21,7 @@ from insthermal.fileio import POSITION_COLUMNS, VELOCITY_COLUMNS, ZUPT_COLUMNS, 
 from insthermal.screening import check_array, check_range, check_times, row_spans
 
 __all__ = ["Measurement", "PositionFixes", "VelocityFixes", "Zupt", "BodyVelocity", "read_position_csv",
-           "read_velocity_csv", "read_zupt_csv", "read_odometer_csv"]
+           "read_velocity_csv", "read_zupt_csv", "read_odometer_csv", "moving_times", "STILL_MPS"]
 
 
 class Measurement:
@@ -366,3 +366,38 @@ def read_zupt_csv(path, rate_hz, sigma_mps):
     name = str(path)
     _, d, _ = read_table_csv(path, ZUPT_COLUMNS, name=name)
     return Zupt.from_intervals(np.column_stack([d["start_s"], d["end_s"]]), rate_hz, sigma_mps, name)
+
+
+STILL_MPS = 0.2
+"""A speed above this (and the fixes' own 3σ) is motion, m/s."""
+
+
+def moving_times(aids):
+    """The times at which velocity fixes, or successive position fixes, show the unit moving (a vehicle cruising
+    straight at a constant speed looks still to its IMU).
+
+    Parameters
+    ----------
+    aids : sequence of Measurement
+
+    Returns
+    -------
+    ndarray, shape (M,) or None
+        Time stamps, s (None without position or velocity fixes).
+    """
+    from insthermal.earth import radii
+
+    out = []
+    for a in aids:
+        if isinstance(a, VelocityFixes):
+            speed = np.linalg.norm(a.v_n, axis=1)
+            out.append(a.t_s[speed > STILL_MPS + 3.0 * np.linalg.norm(a.sigma_mps, axis=1)])
+        elif isinstance(a, PositionFixes) and a.t_s.size > 1:
+            rn, re = np.array([radii(float(x)) for x in a.llh[1:, 0]]).reshape(-1, 2).T
+            d = np.column_stack([np.diff(a.llh[:, 0]) * (rn + a.llh[1:, 2]),
+                                 np.diff(a.llh[:, 1]) * (re + a.llh[1:, 2]) * np.cos(a.llh[1:, 0]),
+                                 np.diff(a.llh[:, 2])])
+            dt = np.diff(a.t_s)
+            noise = 3.0 * np.sqrt(2.0) * np.linalg.norm(a.sigma_m[1:], axis=1)
+            out.append(a.t_s[1:][np.linalg.norm(d, axis=1) > STILL_MPS * dt + noise])
+    return np.concatenate(out) if out else None

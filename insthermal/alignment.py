@@ -24,6 +24,7 @@ from insthermal import earth
 from insthermal.rotation import euler_to_dcm
 
 __all__ = ["Alignment", "coarse_alignment", "AlignmentWarning", "find_still_window", "find_still_spans",
+           "start_at_window",
            "static_thresholds"]
 
 
@@ -267,3 +268,56 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
     return Alignment(rpy=rpy, C_nb=euler_to_dcm(rpy), span_s=(t_start, float(t[i1 - 1])), f_b=f, omega_b=w,
                      heading_noise_rad=float(math.hypot(sw[0], sw[1]) / om_h),
                      tilt_noise_rad=float(math.hypot(sf[0], sf[1]) / g))
+
+
+def start_at_window(record, aids, model, cfg, info):
+    """The record from its alignment window on: the attitude a window finds is the unit's there, and a vehicle may
+    have turned before it (``--align auto`` or ``START:END`` later than the record's start).
+
+    ``'auto'`` is resolved to a window (:func:`find_still_window`, the aiding's motion excluded); a given window
+    the aiding shows moving is refused. Returns the record (trimmed where the window starts later) and the
+    configuration with the window resolved; ``info['solution_start_s']`` says where the solution starts.
+    """
+    import dataclasses
+    import warnings
+
+    from insthermal.aiding import moving_times
+    from insthermal.diagnostics import NavigationWarning
+    from insthermal.model import ExtrapolationWarning
+    from insthermal.records import NavRecord, temperature_rate
+
+    win = cfg.align_window_s
+    if cfg.init_rpy is not None or win is None:
+        return record, cfg
+    if isinstance(win, str):  # 'auto'
+        f = None
+        if model is not None:
+            rate = (temperature_rate(record.t_s, record.temp_c) if getattr(model, "uses_rate", False) else None)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ExtrapolationWarning)
+                f = model.predict(record.temp_c, record.t_s, rate)
+        win = find_still_window(record, f, cfg.align_max_rate_dps, cfg.align_max_accel_mps2,
+                                moving_s=moving_times(aids))
+        cfg = dataclasses.replace(cfg, align_window_s=win)
+    else:
+        moving = moving_times(aids)
+        inside = [] if moving is None else moving[(moving > win[0]) & (moving <= win[1])]
+        if len(inside):
+            raise ValueError(f"{record.name}: the alignment window {win[0]:g}–{win[1]:g} s is not still: the aiding "
+                             f"shows the unit moving at t = {inside[0]:.3f} s (a vehicle cruising straight looks "
+                             "still to its IMU); give another --align window or --init-rpy")
+    start = float(win[0])
+    if start <= record.t0_s + 0.5 * record.dt:
+        return record, cfg
+    keep = record.t_s > start + 1e-9 * max(1.0, abs(start))
+    if np.count_nonzero(keep) < 2:
+        raise ValueError(f"{record.name}: the alignment window starts at {start:.3f} s, after the record's end "
+                         f"({record.t_s[-1]:.3f} s)")
+    warnings.warn(f"{record.name}: the alignment window is {start:.3f}–{float(win[1]):.3f} s: the solution starts "
+                  f"at {start:.3f} s (the {start - record.t0_s:.1f} s before it are not navigated: the unit's "
+                  "attitude there is not known)", NavigationWarning, stacklevel=3)
+    sub = NavRecord(record.t_s[keep], record.dtheta[keep], record.dv[keep],
+                    None if record.temp_c is None else record.temp_c[keep], dt=record.dt, name=record.name,
+                    max_gap=record.max_gap)
+    info["solution_start_s"] = info["t0_s"] = sub.t0_s
+    return sub, cfg

@@ -32,6 +32,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numba import njit
 
 from insthermal import earth
+from insthermal.kalman import ENGINES, _kf_predict, _kf_update  # noqa: F401  (ENGINES re-exported)
 from insthermal.rotation import quat_mult_1, rotvec_to_quat_1, skew_1
 
 __all__ = ["error_dynamics", "EKFConfig", "ResidualBiasEKF", "UpdateResult", "MeasurementWarning", "rbf_process_noise"]
@@ -288,34 +289,6 @@ def _correct_nav(state, x):
         state[3 + i] -= x[3 + i]
     q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
     state[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
-
-
-ENGINES = ("compiled", "filterpy")
-"""The filter's engines: filterpy's ``ExtendedKalmanFilter`` (the engine of record) and its compiled twin, the same
-predict and update equations in one numba call each (``tests/test_ekf.py`` checks the two agree)."""
-
-
-@njit(cache=True)
-def _kf_predict(F, P, Q, x):
-    """filterpy's predict (x = F·x, P = F·P·Fᵀ + Q), then P symmetrised: one call."""
-    P1 = (F @ P) @ F.T + Q
-    return F @ x, 0.5 * (P1 + P1.T)
-
-
-@njit(cache=True)
-def _kf_update(x, P, z, H, R):
-    """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call."""
-    PHT = P @ H.T
-    S = H @ PHT + R
-    SI = np.linalg.inv(S)
-    K = PHT @ SI
-    y = z - H @ x
-    x1 = x + K @ y
-    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ: m·n²
-    # operations instead of n³ (the same numbers to rounding)
-    A = P - K @ PHT.T
-    P1 = A - (A @ H.T) @ K.T + (K @ R) @ K.T
-    return x1, 0.5 * (P1 + P1.T), y, S, y @ (SI @ y)
 
 
 class ResidualBiasEKF:

@@ -17,11 +17,12 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
-from insthermal.ekf import _correct_nav, _kf_predict, _kf_update, _phi_qd
+from insthermal.ekf import _correct_nav, _phi_qd
+from insthermal.kalman import _kf_predict, _kf_update
 from insthermal.rotation import quat_to_dcm_1, skew_1
 from insthermal.strapdown import _mechanize_kernel
 
-__all__ = ["KIND_CODES", "run_epochs"]
+__all__ = ["KIND_CODES", "run_epochs", "measurements", "run_block", "write_logs"]
 
 KIND_CODES = {"position": 0, "velocity": 1, "zupt": 2, "nhc": 3}
 """The aiding kinds the compiled loop builds measurements for (:attr:`Measurement.kind`)."""
@@ -105,24 +106,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
         k = e0 + i
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
-        d = np.empty((cnt, 3))
-        v = np.empty((cnt, 3))
-        for r in range(cnt):
-            st = dt if uniform else dk[a_ + r]
-            for c in range(3):
-                d[r, c] = dth[a_ + r, c] - gb[c] * st
-                v[r, c] = dvb[a_ + r, c] - ab[c] * st
-        if rotates:
-            if has_sf:
-                for r in range(cnt):
-                    for c in range(3):
-                        d[r, c] = d[r, c] - sf[c] * d[r, c]
-            if ima >= 0:
-                for r in range(cnt):
-                    d0, d1, d2 = d[r, 0], d[r, 1], d[r, 2]
-                    d[r, 0] = d0 - (ma[0] * d1 + ma[1] * d2)
-                    d[r, 1] = d1 - (ma[2] * d0 + ma[3] * d2)
-                    d[r, 2] = d2 - (ma[4] * d0 + ma[5] * d1)
+        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates)
         b_est[k, :] = f_mean[k] + gb
         sums[:] = 0.0
         _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums)
@@ -202,15 +186,138 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             x = np.zeros(n)
         if smooth:
             B_o[k, :] = gb
-        post[k, :] = s[:10]
-        for c in range(n):
-            sigo[k, c] = math.sqrt(P[c, c])
-        for a in range(3):
-            for c in range(3):
-                P_att[k, a, c] = P[6 + a, 6 + c]
-                P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
-        a_est[k, :] = ab
-        sf_est[k, :] = sf
-        if ma_est.shape[0] > 0:
-            ma_est[k, :] = ma
+        _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est)
     return x, P, Phi, Qd, elapsed
+
+
+@njit(cache=True)
+def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates):
+    """The epoch's increments less the estimated errors: (ω̃ − b̂)·Δt to first order in ŝ and M̂, and f̃ − â."""
+    d = np.empty((cnt, 3))
+    v = np.empty((cnt, 3))
+    for r in range(cnt):
+        st = dt if uniform else dk[a_ + r]
+        for c in range(3):
+            d[r, c] = dth[a_ + r, c] - gb[c] * st
+            v[r, c] = dvb[a_ + r, c] - ab[c] * st
+    if rotates:
+        if has_sf:
+            for r in range(cnt):
+                for c in range(3):
+                    d[r, c] = d[r, c] - sf[c] * d[r, c]
+        if ima >= 0:
+            for r in range(cnt):
+                d0, d1, d2 = d[r, 0], d[r, 1], d[r, 2]
+                d[r, 0] = d0 - (ma[0] * d1 + ma[1] * d2)
+                d[r, 1] = d1 - (ma[2] * d0 + ma[3] * d2)
+                d[r, 2] = d2 - (ma[4] * d0 + ma[5] * d1)
+    return d, v
+
+
+@njit(cache=True)
+def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est):
+    """What the run keeps of epoch k: the state, every σ, the attitude and bias covariance, the estimates."""
+    post[k, :] = s[:10]
+    for c in range(P.shape[0]):
+        sigo[k, c] = math.sqrt(P[c, c])
+    for a in range(3):
+        for c in range(3):
+            P_att[k, a, c] = P[6 + a, 6 + c]
+            P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
+    a_est[k, :] = ab
+    sf_est[k, :] = sf
+    if ma_est.shape[0] > 0:
+        ma_est[k, :] = ma
+
+
+def measurements(ep, ekf, st, cfg):
+    """The aiding as flat arrays for the compiled loop, or None where the epochs must
+    run in Python: the filterpy engine, covariance sub-steps, a callable residual PSD, a spilled smoother store, or
+    an aiding class the loop does not build measurements for."""
+    from insthermal.aiding import BodyVelocity, PositionFixes, VelocityFixes, Zupt
+
+    exact = {"position": PositionFixes, "velocity": VelocityFixes, "zupt": Zupt, "nhc": BodyVelocity}
+    if (ekf.engine != "compiled" or int(cfg.covariance_substeps) != 1 or cfg.gyro_bias_psd is not None
+            or st.spill is not None
+            or any(type(a) is not exact.get(kind) for kind, (a, _, _) in ep.served.items())):
+        return None
+    codes, idx, t, val, sig, offs = [], [], [], [], [], {}
+    off = 0
+    for kind in st.at_epoch:
+        a = ep.served[kind][0]
+        codes.append(KIND_CODES[kind])
+        i = st.at_epoch[kind]
+        idx.append(np.where(i >= 0, i + off, -1))
+        t.append(a.t_s)
+        val.append(a.llh if kind == "position" else a.v_b if kind == "nhc" else a.v_n)
+        sig.append(a.sigma_m if kind == "position" else a.sigma_mps)
+        offs[kind] = (off, off + a.t_s.size)
+        off += a.t_s.size
+    K = ep.K
+    cat = lambda xs, shape: np.ascontiguousarray(np.concatenate(xs), dtype=float) if xs else np.zeros(shape)
+    return {"codes": np.asarray(codes, dtype=np.int64), "idx": np.ascontiguousarray(
+                np.vstack(idx) if idx else np.zeros((0, K)), dtype=np.int64),
+            "t": cat(t, (0,)), "val": cat(val, (0, 3)), "sig": cat(sig, (0, 3)), "offs": offs,
+            "inn": np.full((off, 3), np.nan), "nis": np.full(off, np.nan), "skipped": np.zeros(off, dtype=bool),
+            "epoch": np.full(off, -1, dtype=np.int64), "dof": np.full(off, 3, dtype=np.int64)}
+
+
+def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
+    """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`run_epochs`)."""
+    from insthermal.navigate import _epoch_means
+
+    starts, ends, dt = ep.starts[e0:e1], ep.ends[e0:e1], record.dt
+    counts = ends - starts
+    if f_rows is not None:
+        st.f_mean[e0:e1] = _epoch_means(f_rows, counts)
+    # the epochs' covering PSDs (as _covering_noise): the rate at each epoch's first row, the extrapolated epochs
+    E = e1 - e0
+    extra_g, extra_a = np.zeros((E, 3)), np.zeros((E, 3))
+    if th.kr_g is not None:
+        extra_g += (th.kr_g * np.abs(th.accel_T[starts])[:, None]) ** 2 * cfg.temp_coeff_tau_s
+    if th.tc_g is not None or th.tc_gx is not None or th.tc_a is not None:
+        rr = np.abs(th.rate[starts])[:, None]
+        outside = (_epoch_means(fl[:, None].astype(float), counts)[:, 0] > 0) if fl is not None else np.zeros(E, bool)
+        for mask, tk, tau in ((outside, th.tc_gx, th.tau_x), (~outside, th.tc_g, cfg.temp_coeff_tau_s)):
+            if tk is not None:
+                extra_g[mask] += (tk * rr[mask]) ** 2 * tau
+        if th.tc_a is not None:
+            extra_a += (th.tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
+    dim = ekf.DIM
+    one = lambda *shape: np.zeros((1,) + shape)
+    prior = (st.prior_state, st.prior_P, st.prior_b) if cfg.store_prior else (one(10), one(dim, dim), one(3))
+    smooth = (st.Phi, st.Pp, st.Pu, st.x, st.B) if cfg.smooth else (one(dim, dim), one(dim, dim), one(dim, dim),
+                                                                     one(dim), one(3))
+    gb, ab = ekf.gyro_bias_.copy(), ekf.accel_bias_.copy()
+    sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
+    x, P, Phi, Qd, elapsed = run_epochs(
+        s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
+        hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,
+        float(cfg.gyro_sf_misalignment or 0.0), float(th.tau_rot), ekf.kf.x[:, 0].copy(), ekf.kf.P, ekf._qc,
+        ekf._gm_rate, ekf.bias_instability_cov, gb, ab, sf, ma, ekf.has_scale_factor, ekf.i_misalignment,
+        ekf.rotates, fast["codes"], fast["idx"], fast["t"], fast["val"], fast["sig"], st.post, st.sig, st.P_att,
+        st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
+        st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
+        bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
+    ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
+    ekf.gyro_bias_, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
+    ekf.t_s += elapsed
+
+
+def write_logs(ep, ekf, st, fast):
+    """The compiled loop's update logs into each kind's log; a skipped (non-finite) measurement warned as the
+    filter warns it."""
+    import warnings
+
+    from insthermal.ekf import MeasurementWarning
+
+    labels = {"position": "position fix", "velocity": "velocity fix", "zupt": "ZUPT", "nhc": "body velocity"}
+    for kind, (a, b) in fast["offs"].items():
+        lg = st.logs[kind]
+        for key in ("inn", "nis", "skipped", "epoch", "dof"):
+            lg[key][...] = fast[key][a:b]
+        for i in np.flatnonzero(lg["skipped"]):
+            ekf.n_skipped += 1
+            t = float(ep.served[kind][0].t_s[i])
+            warnings.warn(f"{labels[kind]}: non-finite measurement at t = {t:.3f} s skipped ({ekf.n_skipped} so "
+                          "far)", MeasurementWarning, stacklevel=4)

@@ -29,7 +29,7 @@ SOLUTION_COLUMNS = ("time_s", "latitude_deg", "longitude_deg", "height_m", "v_no
 
 def add_navigate_parser(sub, add_lab_opts):
     """The ``navigate`` subcommand's options (``add_lab_opts`` adds the lab-file options every reader shares)."""
-    from insthermal.cli import HelpFormatter
+    from insthermal.cliargs import HelpFormatter
     from insthermal.units import GYRO_UNITS
 
     nv = sub.add_parser("navigate", help="run the INS + residual-bias filter on an IMU record and its aiding",

@@ -128,71 +128,6 @@ def _epoch_means(rows, counts):
                             range(rows.shape[1])]) / counts[:, None]
 
 
-_STILL_MPS = 0.2  # a speed above this (and the fixes' own 3σ) in an alignment window is motion
-
-
-def _moving_times(aids):
-    """The times at which velocity fixes, or successive position fixes, show the unit moving."""
-    from insthermal.earth import radii
-
-    out = []
-    for a in aids:
-        if isinstance(a, VelocityFixes):
-            speed = np.linalg.norm(a.v_n, axis=1)
-            out.append(a.t_s[speed > _STILL_MPS + 3.0 * np.linalg.norm(a.sigma_mps, axis=1)])
-        elif isinstance(a, PositionFixes) and a.t_s.size > 1:
-            rn, re = np.array([radii(float(x)) for x in a.llh[1:, 0]]).reshape(-1, 2).T
-            d = np.column_stack([np.diff(a.llh[:, 0]) * (rn + a.llh[1:, 2]),
-                                 np.diff(a.llh[:, 1]) * (re + a.llh[1:, 2]) * np.cos(a.llh[1:, 0]),
-                                 np.diff(a.llh[:, 2])])
-            dt = np.diff(a.t_s)
-            noise = 3.0 * np.sqrt(2.0) * np.linalg.norm(a.sigma_m[1:], axis=1)
-            out.append(a.t_s[1:][np.linalg.norm(d, axis=1) > _STILL_MPS * dt + noise])
-    return np.concatenate(out) if out else None
-
-
-def _start_at_alignment(record, aids, model, cfg, info):
-    """The record from its alignment window on: the attitude a window finds is the unit's there, and a vehicle may
-    have turned before it (``--align auto`` or ``START:END`` later than the record's start)."""
-    from insthermal.alignment import find_still_window
-
-    win = cfg.align_window_s
-    if cfg.init_rpy is not None or win is None:
-        return record, cfg
-    if isinstance(win, str):  # 'auto'
-        f = None
-        if model is not None:
-            rate = (temperature_rate(record.t_s, record.temp_c) if getattr(model, "uses_rate", False) else None)
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ExtrapolationWarning)
-                f = model.predict(record.temp_c, record.t_s, rate)
-        win = find_still_window(record, f, cfg.align_max_rate_dps, cfg.align_max_accel_mps2,
-                                moving_s=_moving_times(aids))
-        cfg = dataclasses.replace(cfg, align_window_s=win)
-    else:
-        moving = _moving_times(aids)
-        inside = [] if moving is None else moving[(moving > win[0]) & (moving <= win[1])]
-        if len(inside):
-            raise ValueError(f"{record.name}: the alignment window {win[0]:g}–{win[1]:g} s is not still: the aiding "
-                             f"shows the unit moving at t = {inside[0]:.3f} s (a vehicle cruising straight looks "
-                             "still to its IMU); give another --align window or --init-rpy")
-    start = float(win[0])
-    if start <= record.t0_s + 0.5 * record.dt:
-        return record, cfg
-    keep = record.t_s > start + 1e-9 * max(1.0, abs(start))
-    if np.count_nonzero(keep) < 2:
-        raise ValueError(f"{record.name}: the alignment window starts at {start:.3f} s, after the record's end "
-                         f"({record.t_s[-1]:.3f} s)")
-    warnings.warn(f"{record.name}: the alignment window is {start:.3f}–{float(win[1]):.3f} s: the solution starts "
-                  f"at {start:.3f} s (the {start - record.t0_s:.1f} s before it are not navigated: the unit's "
-                  "attitude there is not known)", NavigationWarning, stacklevel=3)
-    sub = NavRecord(record.t_s[keep], record.dtheta[keep], record.dv[keep],
-                    None if record.temp_c is None else record.temp_c[keep], dt=record.dt, name=record.name,
-                    max_gap=record.max_gap)
-    info["solution_start_s"] = info["t0_s"] = sub.t0_s
-    return sub, cfg
-
-
 def _align(record, model, rate, llh0, cfg, info):
     """Static coarse alignment on the configured window (the first ``align_s``, a given span, or the longest still
     span found), the thermal prediction removed first; ``init_heading`` replaces gyrocompassing."""
@@ -258,7 +193,9 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
     info = {"name": record.name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": record.t0_s,
             "nis_window": cfg.nis_window, "nav_config": cfg}
-    record, cfg = _start_at_alignment(record, aids, model, cfg, info)
+    from insthermal.alignment import start_at_window
+
+    record, cfg = start_at_window(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
     s, ekf, ekf_cfg, p0_extra = _initial_state(record, ep, model, th, cfg, use_filter, info)
@@ -462,7 +399,9 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
            "out1": np.empty((1, 10)), "q_acc": np.zeros(6)}
     block = max(int(cfg.block_s / dt), m)
     e0, K = 0, ep.K
-    fast = _compiled_measurements(ep, ekf, st, cfg) if ekf is not None else None
+    from insthermal import fastloop
+
+    fast = fastloop.measurements(ep, ekf, st, cfg) if ekf is not None else None
     while e0 < K:
         # a block of whole epochs
         r0 = starts[e0]
@@ -494,7 +433,7 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
                 st.f_mean[e0:e1] = _epoch_means(f_rows, ends[e0:e1] - starts[e0:e1])
             st.b_est[e0:e1] = st.f_mean[e0:e1]
         elif fast is not None:
-            _compiled_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast)
+            fastloop.run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast)
         else:
             for k in range(e0, e1):
                 j0, j1 = starts[k] - r0, ends[k] - r0
@@ -503,101 +442,10 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
                 _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run)
         e0 = e1
     if fast is not None:
-        _compiled_logs(ep, ekf, st, fast)
+        fastloop.write_logs(ep, ekf, st, fast)
     if st.n_extrap:
         warnings.warn(f"{record.name}: {st.n_extrap} of {len(record)} IMU samples outside the thermal model's "
                       "calibrated range", ExtrapolationWarning, stacklevel=3)
-
-
-def _compiled_measurements(ep, ekf, st, cfg):
-    """The aiding as flat arrays for the compiled loop (:mod:`insthermal.fastloop`), or None where the epochs must
-    run in Python: the filterpy engine, covariance sub-steps, a callable residual PSD, a spilled smoother store, or
-    an aiding class the loop does not build measurements for."""
-    from insthermal.fastloop import KIND_CODES
-
-    exact = {"position": PositionFixes, "velocity": VelocityFixes, "zupt": Zupt, "nhc": BodyVelocity}
-    if (ekf.engine != "compiled" or int(cfg.covariance_substeps) != 1 or cfg.gyro_bias_psd is not None
-            or st.spill is not None
-            or any(type(a) is not exact.get(kind) for kind, (a, _, _) in ep.served.items())):
-        return None
-    codes, idx, t, val, sig, offs = [], [], [], [], [], {}
-    off = 0
-    for kind in st.at_epoch:
-        a = ep.served[kind][0]
-        codes.append(KIND_CODES[kind])
-        i = st.at_epoch[kind]
-        idx.append(np.where(i >= 0, i + off, -1))
-        t.append(a.t_s)
-        val.append(a.llh if kind == "position" else a.v_b if kind == "nhc" else a.v_n)
-        sig.append(a.sigma_m if kind == "position" else a.sigma_mps)
-        offs[kind] = (off, off + a.t_s.size)
-        off += a.t_s.size
-    K = ep.K
-    cat = lambda xs, shape: np.ascontiguousarray(np.concatenate(xs), dtype=float) if xs else np.zeros(shape)
-    return {"codes": np.asarray(codes, dtype=np.int64), "idx": np.ascontiguousarray(
-                np.vstack(idx) if idx else np.zeros((0, K)), dtype=np.int64),
-            "t": cat(t, (0,)), "val": cat(val, (0, 3)), "sig": cat(sig, (0, 3)), "offs": offs,
-            "inn": np.full((off, 3), np.nan), "nis": np.full(off, np.nan), "skipped": np.zeros(off, dtype=bool),
-            "epoch": np.full(off, -1, dtype=np.int64), "dof": np.full(off, 3, dtype=np.int64)}
-
-
-def _compiled_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
-    """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`insthermal.fastloop.run_epochs`)."""
-    from insthermal.fastloop import run_epochs
-
-    starts, ends, dt = ep.starts[e0:e1], ep.ends[e0:e1], record.dt
-    counts = ends - starts
-    if f_rows is not None:
-        st.f_mean[e0:e1] = _epoch_means(f_rows, counts)
-    # the epochs' covering PSDs (as _covering_noise): the rate at each epoch's first row, the extrapolated epochs
-    E = e1 - e0
-    extra_g, extra_a = np.zeros((E, 3)), np.zeros((E, 3))
-    if th.kr_g is not None:
-        extra_g += (th.kr_g * np.abs(th.accel_T[starts])[:, None]) ** 2 * cfg.temp_coeff_tau_s
-    if th.tc_g is not None or th.tc_gx is not None or th.tc_a is not None:
-        rr = np.abs(th.rate[starts])[:, None]
-        outside = (_epoch_means(fl[:, None].astype(float), counts)[:, 0] > 0) if fl is not None else np.zeros(E, bool)
-        for mask, tk, tau in ((outside, th.tc_gx, th.tau_x), (~outside, th.tc_g, cfg.temp_coeff_tau_s)):
-            if tk is not None:
-                extra_g[mask] += (tk * rr[mask]) ** 2 * tau
-        if th.tc_a is not None:
-            extra_a += (th.tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
-    dim = ekf.DIM
-    one = lambda *shape: np.zeros((1,) + shape)
-    prior = (st.prior_state, st.prior_P, st.prior_b) if cfg.store_prior else (one(10), one(dim, dim), one(3))
-    smooth = (st.Phi, st.Pp, st.Pu, st.x, st.B) if cfg.smooth else (one(dim, dim), one(dim, dim), one(dim, dim),
-                                                                     one(dim), one(3))
-    gb, ab = ekf.gyro_bias_.copy(), ekf.accel_bias_.copy()
-    sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
-    x, P, Phi, Qd, elapsed = run_epochs(
-        s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
-        hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,
-        float(cfg.gyro_sf_misalignment or 0.0), float(th.tau_rot), ekf.kf.x[:, 0].copy(), ekf.kf.P, ekf._qc,
-        ekf._gm_rate, ekf.bias_instability_cov, gb, ab, sf, ma, ekf.has_scale_factor, ekf.i_misalignment,
-        ekf.rotates, fast["codes"], fast["idx"], fast["t"], fast["val"], fast["sig"], st.post, st.sig, st.P_att,
-        st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
-        st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
-        bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
-    ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
-    ekf.gyro_bias_, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
-    ekf.t_s += elapsed
-
-
-def _compiled_logs(ep, ekf, st, fast):
-    """The compiled loop's update logs into each kind's log; a skipped (non-finite) measurement warned as the
-    filter warns it."""
-    from insthermal.ekf import MeasurementWarning
-
-    labels = {"position": "position fix", "velocity": "velocity fix", "zupt": "ZUPT", "nhc": "body velocity"}
-    for kind, (a, b) in fast["offs"].items():
-        lg = st.logs[kind]
-        for key in ("inn", "nis", "skipped", "epoch", "dof"):
-            lg[key][...] = fast[key][a:b]
-        for i in np.flatnonzero(lg["skipped"]):
-            ekf.n_skipped += 1
-            t = float(ep.served[kind][0].t_s[i])
-            warnings.warn(f"{labels[kind]}: non-finite measurement at t = {t:.3f} s skipped ({ekf.n_skipped} so "
-                          "far)", MeasurementWarning, stacklevel=4)
 
 
 def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):

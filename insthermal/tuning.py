@@ -115,37 +115,7 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
             why["gyro_bias_sigma"] = "the model has no measured residual: as without a model"
             why["gyro_temp_coeff"] = "the model has no measured residual: spec bias_temp_coeff"
         else:
-            # the held-out 120 s means hold the unit's in-run instability too, which the filter covers on its own
-            # (attitude noise and the reported σ): the misfit is what is left of them
-            rk = np.asarray(res.get("rate_coeff_dph_per_cpm", [0.0] * 3), dtype=float)
-            rate_k = rk if np.any(rk > 0) else None
-            # with the rate term covered by its own walk, the misfit is what is left without it
-            cv_key = "cv_rms_rate_removed_dph" if rate_k is not None and "cv_rms_rate_removed_dph" in res \
-                else "cv_rms_dph"
-            cv = np.sqrt(np.maximum(np.asarray(res[cv_key], dtype=float) ** 2 - bi**2, 0.0))
-            curve = np.asarray(res.get("curve_slope_dph_per_c", [tc] * 3), dtype=float)
-            width = float(model.x_hi_[0] - model.x_lo_[0]) if getattr(model, "x_hi_", None) is not None else 1.0
-            amb = [float(x) for x in res.get("ambients_c", [])]
-            delta = 0.0
-            if amb and T is not None and T.size:
-                start = float(np.median(T[: max(1, min(T.size, 60))] if t_s is None else
-                                        T[np.asarray(t_s) - float(np.asarray(t_s)[0]) <= 60.0]))
-                lo, hi = min(amb), max(amb)
-                delta = max(lo - start, start - hi, 0.0)
-            # a map shifted by δ °C errs by about f'·δ, mostly as an offset over the run: the constant part
-            const = np.hypot(const, curve * delta)
-            slow = cv
-            # the residual moves with temperature (its slope), by its heating/cooling hysteresis over a one-way run
-            # of the calibrated range, and by the curve's slope where the ambient is new
-            hyst = np.asarray(res.get("hysteresis_dph") or [0.0] * 3, dtype=float) / max(width, 1e-6)
-            walk = np.sqrt(np.asarray(res.get("temp_slope_dph_per_c", [0.0] * 3), dtype=float) ** 2 + hyst**2
-                           + (curve * min(1.0, delta / max(width, 1e-6))) ** 2)
-            why["gyro_bias_sigma"] = (f"model: {'√2×' if level_known else ''}spec turn-on bias ⊕ cross-validated "
-                                      f"residual ({res.get('validation')}) ⊕ curve slope × {delta:.2f} °C from the "
-                                      "calibration ambients")
-            why["gyro_temp_coeff"] = "model: residual slope with temperature (+ curve slope × ambient shift / range)"
-            if rate_k is not None:
-                why["gyro_rate_coeff"] = "model: residual's coefficient on the temperature rate"
+            const, slow, walk, rate_k = _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why)
         v["gyro_temp_coeff_extrapolated"] = _fmt(np.full(3, tc))
         why["gyro_temp_coeff_extrapolated"] = "spec gyro.bias_temp_coeff_dph_per_c (outside the calibrated range)"
     slow_max, const_max = float(np.max(slow)), float(np.max(const))
@@ -189,6 +159,43 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
         why["gyro_sf_misalignment"] = "spec gyro scale factor + misalignment (not states), over the longest turn"
     v["gyro_unit"], v["accel_unit"] = spec.gyro_unit, spec.accel_unit
     return v, why
+
+
+def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
+    """The residual state's constant, slow part, walk and rate coefficient from what the model's fit measured of
+    its own error (its ``residual`` block) and the record's start against the calibration ambients."""
+    # the held-out 120 s means hold the unit's in-run instability too, which the filter covers on its own
+    # (attitude noise and the reported σ): the misfit is what is left of them
+    rk = np.asarray(res.get("rate_coeff_dph_per_cpm", [0.0] * 3), dtype=float)
+    rate_k = rk if np.any(rk > 0) else None
+    # with the rate term covered by its own walk, the misfit is what is left without it
+    cv_key = "cv_rms_rate_removed_dph" if rate_k is not None and "cv_rms_rate_removed_dph" in res \
+        else "cv_rms_dph"
+    cv = np.sqrt(np.maximum(np.asarray(res[cv_key], dtype=float) ** 2 - bi**2, 0.0))
+    curve = np.asarray(res.get("curve_slope_dph_per_c", [tc] * 3), dtype=float)
+    width = float(model.x_hi_[0] - model.x_lo_[0]) if getattr(model, "x_hi_", None) is not None else 1.0
+    amb = [float(x) for x in res.get("ambients_c", [])]
+    delta = 0.0
+    if amb and T is not None and T.size:
+        start = float(np.median(T[: max(1, min(T.size, 60))] if t_s is None else
+                                T[np.asarray(t_s) - float(np.asarray(t_s)[0]) <= 60.0]))
+        lo, hi = min(amb), max(amb)
+        delta = max(lo - start, start - hi, 0.0)
+    # a map shifted by δ °C errs by about f'·δ, mostly as an offset over the run: the constant part
+    const = np.hypot(const, curve * delta)
+    slow = cv
+    # the residual moves with temperature (its slope), by its heating/cooling hysteresis over a one-way run
+    # of the calibrated range, and by the curve's slope where the ambient is new
+    hyst = np.asarray(res.get("hysteresis_dph") or [0.0] * 3, dtype=float) / max(width, 1e-6)
+    walk = np.sqrt(np.asarray(res.get("temp_slope_dph_per_c", [0.0] * 3), dtype=float) ** 2 + hyst**2
+                   + (curve * min(1.0, delta / max(width, 1e-6))) ** 2)
+    why["gyro_bias_sigma"] = (f"model: {'√2×' if level_known else ''}spec turn-on bias ⊕ cross-validated "
+                              f"residual ({res.get('validation')}) ⊕ curve slope × {delta:.2f} °C from the "
+                              "calibration ambients")
+    why["gyro_temp_coeff"] = "model: residual slope with temperature (+ curve slope × ambient shift / range)"
+    if rate_k is not None:
+        why["gyro_rate_coeff"] = "model: residual's coefficient on the temperature rate"
+    return const, slow, walk, rate_k
 
 
 def _positive(v, flag):

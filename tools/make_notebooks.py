@@ -262,6 +262,13 @@ plots.bias_temperature_map(recal, [bench_run.records["calibration"].record], com
                            compare_label="before: the bench model (20 °C)",
                            title="before and after: recalibrated on one field run at 25 °C (samples: the 20 °C "
                                  "bench run)")'''),
+    ("md", "## What it buys in navigation\n\nThe `rbf+ekf` attitude errors on the test run at 25 °C with the bench "
+           "model and with the recalibrated one, each with the filter's ±3σ bands."),
+    ("code", '''vb, vf = bench_run.variants["rbf+ekf"], field_run.variants["rbf+ekf"]
+plots.attitude_errors({"bench model": (vb.t_s, vb.att_err_deg), "recalibrated": (vf.t_s, vf.att_err_deg)},
+                      sigma={"bench model": np.degrees(vb.solution.sigma_rpy()),
+                             "recalibrated": np.degrees(vf.solution.sigma_rpy())},
+                      title="rbf+ekf attitude errors at 25 °C: bench model against recalibrated (bands ±3σ)")'''),
     ("code", '''red_b = np.array(list(sb["rbf"]["drift_reduction"].values()))
 red_f = np.array(list(sf["rbf"]["drift_reduction"].values()))
 assert np.all(red_f >= 0.95 * red_b) and np.all(red_f[:2] >= 2 * red_b[:2])
