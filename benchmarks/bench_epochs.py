@@ -21,10 +21,7 @@ import sys
 import time
 import warnings
 
-import numpy as np
-
 from insthermal.navigate import NavConfig, navigate
-from insthermal.strapdown import _mechanize_kernel
 from sim import trajectory as tj
 from sim.closedloop import initial_rpy, make_aiding, make_imu_record
 from sim.imu import ImuErrorModel, get_preset
@@ -64,13 +61,9 @@ def gnss_hour():
     traj, rec, aids, cfg = _job("gnss", 3600.0)
     fast = _best(rec, aids, cfg)
     slow = _best(rec, aids, dataclasses.replace(cfg, engine="filterpy"))
-    s = np.zeros(16)
-    s[:10] = [traj.lat[0], traj.lon[0], traj.h[0], 0, 0, 0, *traj.q_nb[0]]
-    out, sums = np.empty((3600, 10)), np.zeros(12)
-    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, 100, out, sums)
-    t0 = time.perf_counter()
-    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, 100, out, sums)
-    mech = time.perf_counter() - t0
+    from bench_navigate import bare_mechanization_s
+
+    mech = bare_mechanization_s(traj, rec)
     print(f"1 h, 100 Hz IMU, 1 Hz GNSS position + velocity (7,200 updates, 3,600 propagations), 15 states: compiled "
           f"{fast:.3f} s (target ≤ 0.25 s), filterpy {slow:.3f} s: {slow / fast:.1f}× faster; bare mechanization of "
           f"the record {mech:.3f} s", flush=True)

@@ -40,6 +40,18 @@ def _in_child(body, setup="pass"):
     return float(w), float(m)
 
 
+def bare_mechanization_s(traj, rec):
+    """Wall time of the bare mechanization kernel over a record's increments (warm), s."""
+    s = np.zeros(16)
+    s[:10] = [traj.lat[0], traj.lon[0], traj.h[0], 0, 0, 0, *traj.q_nb[0]]
+    m = int(round(1.0 / rec.dt))
+    out, sums = np.empty((len(rec) // m + 1, 10)), np.zeros(12)
+    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, m, out, sums)
+    t0 = time.perf_counter()
+    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, m, out, sums)
+    return time.perf_counter() - t0
+
+
 def main():
     dur = 3600.0
     traj = tj.manoeuvre(tj.LAND_VEHICLE, dur, 100, 40.0, heading_deg=30)
@@ -57,13 +69,7 @@ def main():
             navigate(rec, aids, None, cfg)
             best.append(time.perf_counter() - t0)
     nav = min(best)
-    s = np.zeros(16)
-    s[:10] = [traj.lat[0], traj.lon[0], traj.h[0], 0, 0, 0, *traj.q_nb[0]]
-    out, sums = np.empty((3600, 10)), np.zeros(12)
-    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, 100, out, sums)
-    t0 = time.perf_counter()
-    _mechanize_kernel(s.copy(), rec.dtheta, rec.dv, rec.dt, False, 100, out, sums)
-    mech = time.perf_counter() - t0
+    mech = bare_mechanization_s(traj, rec)
     print(f"navigate, 1 h of 100 Hz IMU, 1 Hz position fixes, 15-state filter, warm: {nav:.3f} s (target ≤ 0.6 s); "
           f"bare mechanization of the same record {mech:.3f} s; navigate/mechanization = {nav / mech:.0f}×")
 

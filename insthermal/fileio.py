@@ -371,6 +371,27 @@ def atomic_write(path, write):
         raise
 
 
+def read_toml(path, label):
+    """A TOML file as a dict: UTF-8 with or without a byte-order mark; another encoding is named with the byte and
+    its line, and a syntax error with TOML's own message (``label`` begins each message: the file, the option)."""
+    import tomllib
+
+    try:
+        raw = open(path, "rb").read()
+    except OSError as e:
+        raise ValueError(f"{label}: cannot read ({e.strerror})") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        line = raw[:e.start].count(b"\n") + 1
+        raise ValueError(f"{label}: not UTF-8 (byte 0x{raw[e.start]:02x} on line {line}; a Latin-1 or Windows-1252 "
+                         "file? TOML files are UTF-8: save it as UTF-8)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ValueError(f"{label}: not valid TOML ({e})") from None
+
+
 def write_columns_csv(path, cols, fmt="%.17g", units=None):
     """Write a dict of equal-length (K,) arrays as a CSV (atomically), every value finite or NaN.
 

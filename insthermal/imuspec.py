@@ -20,7 +20,6 @@ users have (``insthermal imus``): navigation-grade FOG, tactical FOG, industrial
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -283,18 +282,9 @@ def load_imu_spec(name_or_path):
         p = Path(s)
         if not p.is_file():
             raise ValueError(f"--imu {s}: neither a shipped specification ({', '.join(ships)}) nor a file")
-    raw = p.read_bytes()
-    if raw.startswith(b"\xef\xbb\xbf"):
-        raw = raw[3:]
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise ValueError(f"--imu {p}: not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); save it as "
-                         "UTF-8") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ValueError(f"--imu {p}: not valid TOML ({e})") from None
+    from insthermal.fileio import read_toml
+
+    d = read_toml(p, f"--imu {p}")
     return parse_imu_spec(d, where=str(p) if p not in ships.values() else p.stem)
 
 

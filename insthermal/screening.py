@@ -168,6 +168,13 @@ def check_plausible_rate(gyro_rps, declared_unit, name="record"):
     if med > 0.05:
         warnings.warn(f"{name}: median gyro magnitude {med:.3g} rad/s ({med * 206264.8:.3g} deg/h) with gyro_unit="
                       f"{declared_unit!r}: far above any static rate; is the unit right?", RecordWarning, stacklevel=3)
+    # and the other side: a static gyro triad senses the earth rate, 15 deg/h in all; a median rate vector a
+    # hundredth of it is rad/s (or mrad/s) read as deg/h, unless the lab removed the earth rate
+    norm = float(np.nanmedian(np.linalg.norm(g, axis=1))) if g.ndim == 2 and g.shape[0] else np.inf
+    if 0 < norm < 7.2921e-7:
+        warnings.warn(f"{name}: median rate vector {norm * 206264.8:.3g} deg/h with gyro_unit={declared_unit!r}: "
+                      "under a hundredth of the earth rate (15 deg/h) a static triad senses; is the unit right "
+                      "(rad/s read as deg/h?) or was the earth rate removed?", RecordWarning, stacklevel=3)
 
 
 def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_dps=None):

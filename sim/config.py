@@ -374,22 +374,13 @@ def with_overrides(scn, assignments):
 
 def load_scenario(path):
     """Read and validate a scenario TOML file (standard-library ``tomllib``)."""
+    from insthermal.fileio import read_toml
+
     p = Path(path)
     try:
-        raw = p.read_bytes()
-    except OSError as e:
-        raise ScenarioError(f"{p}: cannot read ({e.strerror})") from None
-    try:
-        # TOML is UTF-8; a byte-order mark (an editor's) is not part of it
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        line = raw[:e.start].count(b"\n") + 1
-        raise ScenarioError(f"{p}: not UTF-8 (byte 0x{raw[e.start]:02x} on line {line}; a Latin-1 or Windows-1252 "
-                            "file? TOML files are UTF-8: save it as UTF-8)") from None
-    try:
-        d = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{p}: not valid TOML ({e})") from None
+        d = read_toml(p, str(p))
+    except ValueError as e:
+        raise ScenarioError(str(e)) from None
     # record paths in the file are relative to the file
     base = p.resolve().parent
     imu, cal = d.get("imu"), d.get("calibration")

@@ -31,3 +31,17 @@ def static_nav_csv(path, n=600, rate_hz=10.0, temp_c=None, **columns):
     cols.update(columns)
     write_columns_csv(path, cols)
     return path
+
+
+@pytest.fixture(scope="module")
+def model_dict():
+    """A fitted model's file (dict): a 1 h bench warm-up, the paper's network."""
+    from insthermal.model import ThermalBiasModel
+    from insthermal.records import ThermalRecord
+    from insthermal.units import DPH_TO_RPS
+
+    t = np.arange(0.0, 3600.0, 0.5)
+    T = 20.0 + 15.0 * (1 - np.exp(-t / 900.0))
+    g = np.column_stack([0.02 * (T - 20), -0.01 * (T - 20), 0.005 * (T - 20) ** 1.2]) * DPH_TO_RPS
+    g += 0.01 * DPH_TO_RPS * np.random.default_rng(0).standard_normal(g.shape)
+    return ThermalBiasModel().fit(ThermalRecord(t, T, g, name="bench")).to_dict()

@@ -15,22 +15,11 @@ from hypothesis import strategies as st
 
 from insthermal.cli import main
 from insthermal.model import ThermalBiasModel
-from insthermal.records import ThermalRecord
-from insthermal.units import DPH_TO_RPS
 
 _FIXTURES = [HealthCheck.function_scoped_fixture]
 _HOSTILE_NUMBERS = st.one_of(st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, -0.0, 1e308, -1e308,
                                               5e-324]),
                              st.floats(allow_nan=False, allow_infinity=False, min_value=-1e300, max_value=1e300))
-
-
-@pytest.fixture(scope="module")
-def model_dict():
-    t = np.arange(0.0, 3600.0, 0.5)
-    T = 20.0 + 15.0 * (1 - np.exp(-t / 900.0))
-    g = np.column_stack([0.02 * (T - 20), -0.01 * (T - 20), 0.005 * (T - 20) ** 1.2]) * DPH_TO_RPS
-    g += 0.01 * DPH_TO_RPS * np.random.default_rng(0).standard_normal(g.shape)
-    return ThermalBiasModel().fit(ThermalRecord(t, T, g, name="bench")).to_dict()
 
 
 def _leaves(d, path=()):

@@ -113,6 +113,10 @@ def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
     side.write_text("[1, 2]")
     with pytest.raises(ValueError, match="not an insthermal units file"):
         read_record_csv(p)
+    # without its sidecar the rad/s numbers read as deg/h are far under the earth rate: said, on the small side too
+    side.unlink()
+    with pytest.warns(RecordWarning, match="under a hundredth of the earth rate"):
+        read_record_csv(p)
 
 
 def test_a_units_line_in_the_file_is_honoured_and_kept(tmp_path, capsys):
