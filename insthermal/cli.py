@@ -296,7 +296,7 @@ def _cmd_compensate(a):
 
     check_outputs([a.output], [a.record, a.model], files=[(a.output, "-o")])
     m = load_model(a.model)
-    from insthermal.fileio import declared_units, resolve_unit
+    from insthermal.fileunits import declared_units, resolve_unit
 
     a.gyro_unit = resolve_unit(declared_units(a.record), "gyro", a.gyro_unit, "deg/h", "--gyro-unit", a.record)
     factor = gyro_unit_factor(a.gyro_unit)

@@ -252,7 +252,7 @@ def _navigate_inputs(a):
         spec = load_imu_spec(a.imu)
     # the record's units: the option, else the specification's [record]; either must agree with the file's units
     # line; else the file's; else the defaults
-    from insthermal.fileio import declared_units, resolve_unit
+    from insthermal.fileunits import declared_units, resolve_unit
 
     declared = {} if a.increments else declared_units(a.record)
     for k, key in (("gyro_unit", "gyro"), ("accel_unit", "accel")):

@@ -40,14 +40,13 @@ from insthermal.fileio import (  # noqa: F401  (re-exported: the names lived her
     _read_time_column,
     atomic_write,
     check_outputs,
-    declared_units,
     parse_column_map,
     read_table_csv,
-    resolve_unit,
     rewrite_record_csv,
     write_columns_csv,
     write_json,
 )
+from insthermal.fileunits import declared_units, resolve_unit
 from insthermal.outdir import OUTPUT_MARKER, check_output_dir, staged_output_dir  # noqa: F401  (re-exported)
 from insthermal.screening import (  # noqa: F401  (re-exported)
     GLITCH_POLICIES,
@@ -310,7 +309,7 @@ def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g", units=Fal
         Columns appended after the original ones; float arrays are written in the
         record's gyro unit if their name starts with ``bias_``, else as given.
     units : bool
-        Also write its units sidecar (:func:`insthermal.fileio.write_units`: the gyro unit), which every reader
+        Also write its units sidecar (:func:`insthermal.fileunits.write_units`: the gyro unit), which every reader
         checks.
     """
     factor = gyro_unit_factor(record.gyro_unit)
@@ -336,7 +335,7 @@ def write_record_csv(path, record, gyro=None, added=None, fmt="%.12g", units=Fal
         w.writerow(header)
         w.writerows(zip(*columns, strict=True))
     if units:
-        from insthermal.fileio import write_units
+        from insthermal.fileunits import write_units
 
         write_units(path, gyro=record.gyro_unit)
 

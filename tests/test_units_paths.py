@@ -89,7 +89,7 @@ def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
     import json
 
     from insthermal.cli import main
-    from insthermal.fileio import units_path
+    from insthermal.fileunits import units_path
     from insthermal.records import ThermalRecord, read_record_csv, write_record_csv
 
     t, T, g = _warmup()
