@@ -498,12 +498,10 @@ def _simulate(scn, a):
 
 
 def _cmd_simulate(a):
-    from sim.scenario import load_scenario, resolve_scenario, with_overrides
+    from sim.scenario import load_scenario, resolve_scenario
 
     path = resolve_scenario(a.scenario)
-    scn = load_scenario(path)
-    if a.set:
-        scn = with_overrides(scn, a.set)
+    scn = load_scenario(path, a.set or ())
     # what the run reads: an OUTDIR holding one of them is refused
     a.inputs = [path] + list(scn["calibration"]["records"] or []) + \
         ([scn["imu"]["thermal_record"]] if scn["imu"]["thermal_record"] else [])

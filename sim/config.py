@@ -354,6 +354,13 @@ def resolve_scenario(name_or_path):
 def with_overrides(scn, assignments):
     """The scenario with ``section.key=value`` assignments applied (TOML value syntax), validated again."""
     cfg = {k: dict(v) for k, v in scn.cfg.items()}
+    _assign(cfg, assignments)
+    # drop the defaults filled in by the first parse that depend on other keys
+    return parse_scenario(cfg, scn.name + " (with --set)")
+
+
+def _assign(cfg, assignments):
+    """Apply ``section.key=value`` assignments (TOML value syntax) to a scenario's raw tables, in place."""
     for item in assignments:
         if "=" not in item or "." not in item.split("=", 1)[0]:
             raise ScenarioError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. run.duration_s=600")
@@ -363,17 +370,18 @@ def with_overrides(scn, assignments):
             val = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
             val = text.strip()  # a bare word: a string (imu.grade=tactical)
-        if sec not in cfg:
+        if sec not in SCHEMA:
             near = difflib.get_close_matches(sec, SCHEMA, n=1)
             raise ScenarioError(f"--set {item!r}: unknown section [{sec}]" + (f"; did you mean [{near[0]}]?" if near
                                                                               else ""))
-        cfg[sec][k] = val
-    # drop the defaults filled in by the first parse that depend on other keys
-    return parse_scenario(cfg, scn.name + " (with --set)")
+        if not isinstance(cfg.get(sec, {}), dict):
+            raise ScenarioError(f"--set {item!r}: [{sec}] in the file is not a table")
+        cfg.setdefault(sec, {})[k] = val
 
 
-def load_scenario(path):
-    """Read and validate a scenario TOML file (standard-library ``tomllib``)."""
+def load_scenario(path, assignments=()):
+    """Read and validate a scenario TOML file (standard-library ``tomllib``), with ``section.key=value``
+    assignments (``--set``) applied before the validation (so that ``--set`` may give a key the file lacks)."""
     from insthermal.fileio import read_toml
 
     p = Path(path)
@@ -388,4 +396,6 @@ def load_scenario(path):
         imu["thermal_record"] = str(base / imu["thermal_record"])
     if isinstance(cal, dict) and isinstance(cal.get("records"), list):
         cal["records"] = [str(base / x) if isinstance(x, str) else x for x in cal["records"]]
-    return parse_scenario(d, name=p.name)
+    if assignments:
+        _assign(d, assignments)
+    return parse_scenario(d, name=p.name + (" (with --set)" if assignments else ""))

@@ -108,3 +108,88 @@ def test_class10_compare_writes_json_whatever_rows_are_missing(tmp_path_factory,
     rep = json.loads(cap.out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
     assert rep["epochs_compared"] == n - len(nan_rows)
     assert math.isclose(rep["attitude_error_deg"]["roll"]["rms"], 0.01, rel_tol=1e-9) or col == "roll_deg"
+
+
+_NAMES = st.sampled_from(["notes.txt", "solution.csv", "summary.json", "solution.png", "imu.csv", ".hidden",
+                          "sub/dir.txt", "README", "model.json"])
+
+
+@settings(max_examples=12, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(foreign=st.lists(_NAMES, min_size=1, max_size=4, unique=True), rerun=st.booleans(),
+       input_inside=st.booleans())
+def test_class1_a_run_never_deletes_or_changes_a_file_it_did_not_write(tmp_path_factory, capsys, foreign, rerun,
+                                                                      input_inside):
+    """Whatever foreign files an OUTDIR holds (names the run also writes included), and whether or not the input
+    lives inside it: after the run every foreign file is there, byte for byte, and the input too."""
+    import os
+
+    d = tmp_path_factory.mktemp("o")
+    out = d / "out"
+    rec = (out / "imu.csv") if input_inside else (d / "imu.csv")
+    out.mkdir()
+    if rerun and not input_inside:
+        rec = static_nav_csv(rec, n=300)
+        assert main(["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "10", "-o",
+                     str(out)]) == 0
+    before = {}
+    for i, n in enumerate(foreign):
+        p = out / n
+        if p == rec or (p.exists() and not rerun):
+            continue
+        if rerun and p.exists():
+            continue  # an output of the first run: insthermal's own, which it may replace
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_bytes(f"user file {i}\n".encode())
+        before[n] = p.read_bytes()
+    if not rec.exists():
+        static_nav_csv(rec, n=300)
+    rec_bytes = rec.read_bytes()
+    rc = main(["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "10", "-o", str(out)])
+    capsys.readouterr()
+    assert rc in (0, 2)
+    for n, b in before.items():
+        assert (out / n).read_bytes() == b, n
+    assert rec.read_bytes() == rec_bytes
+    assert os.path.exists(rec)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(written=st.sampled_from(["deg/h", "deg/s", "mdeg/s", "rad/s", "mrad/s"]),
+       told=st.sampled_from([None, "deg/h", "deg/s", "mdeg/s", "rad/s", "mrad/s"]))
+def test_class3_a_record_with_its_units_is_read_right_or_refused(tmp_path_factory, written, told):
+    """A record written in any gyro unit with its units sidecar reads back to the same rad/s whatever the default,
+    and a reader told another unit refuses it naming both — never silently scaled."""
+    from insthermal.records import ThermalRecord, read_record_csv, write_record_csv
+    from insthermal.units import gyro_unit_factor
+
+    d = tmp_path_factory.mktemp("u")
+    t = np.arange(600) * 1.0
+    T = 20.0 + 10.0 * (1 - np.exp(-t / 200.0))
+    g = np.column_stack([1e-5 + 1e-7 * T, -2e-5 + 0 * T, 3e-5 - 1e-7 * T])
+    p = d / "r.csv"
+    write_record_csv(p, ThermalRecord(t, T, g, gyro_unit=written), fmt="%.17g", units=True)
+    if told is None or gyro_unit_factor(told) == gyro_unit_factor(written):
+        assert np.allclose(read_record_csv(p, gyro_unit=told).gyro, g, rtol=1e-12, atol=0)
+    else:
+        with pytest.raises(ValueError, match=f"declares gyro={re.escape(written)}, but --gyro-unit says"):
+            read_record_csv(p, gyro_unit=told)
+
+
+@settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(umask=st.sampled_from([0o002, 0o022, 0o027, 0o077, 0o007, 0o037]))
+def test_class9_every_output_follows_the_umask(tmp_path_factory, capsys, umask):
+    import os
+    import stat
+
+    d = tmp_path_factory.mktemp("m")
+    rec = static_nav_csv(d / "imu.csv", n=300)
+    old = os.umask(umask)
+    try:
+        assert main(["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "10", "-o",
+                     str(d / "out")]) == 0
+    finally:
+        os.umask(old)
+    capsys.readouterr()
+    assert stat.S_IMODE(os.stat(d / "out").st_mode) == 0o777 & ~umask
+    for f in (d / "out").iterdir():
+        assert stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~umask, f.name

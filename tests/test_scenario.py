@@ -248,3 +248,16 @@ def test_a_scenario_file_s_encoding_is_named(tmp_path):
     p.write_bytes(("# caf\u00e9 au lait\n" + text).encode("latin-1"))
     with pytest.raises(ScenarioError, match="not UTF-8 .*byte 0xe9 on line 1.*Latin-1"):
         load_scenario(p)
+
+
+def test_set_may_give_a_key_the_file_lacks(tmp_path):
+    """--set applies before the validation: a required key the file lacks can come from the command line."""
+    text = (SCENARIO_DIR / "static_warmup_zupt.toml").read_text(encoding="utf-8")
+    p = tmp_path / "s.toml"
+    p.write_text(text.replace("imu_rate_hz = 100.0\n", ""), encoding="utf-8")
+    with pytest.raises(ScenarioError, match="missing required key run.imu_rate_hz"):
+        load_scenario(p)
+    scn = load_scenario(p, ["run.imu_rate_hz=20"])
+    assert scn["run"]["imu_rate_hz"] == 20.0 and scn.name == "s.toml (with --set)"
+    with pytest.raises(ScenarioError, match="unknown section \\[rnu\\]; did you mean \\[run\\]"):
+        load_scenario(p, ["rnu.imu_rate_hz=20"])
