@@ -40,7 +40,9 @@ lab: $(STAMP)
 figures: $(STAMP)
 	$(BIN)/python tools/make_readme_figures.py
 
+# the benchmarks (pyins, the same-run baseline of bench_vs_pyins.py, from the 'bench' extra)
 bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:

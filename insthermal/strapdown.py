@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from insthermal.earth import OMEGA_IE
+from insthermal.earth import E2, G_EQ, K_SOM, OMEGA_IE, A
 from insthermal.earth import earth_terms as _earth_terms
 from insthermal.earth import gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
@@ -53,14 +53,35 @@ def _qmul(a0, a1, a2, a3, b0, b1, b2, b3):
 @njit(cache=True, inline="always")
 def _rv2q(x, y, z):
     a2 = x * x + y * y + z * z
-    if a2 < 1e-8:
-        c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-        s = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
+    if a2 < 1e-4:
+        # cos(a/2) and sin(a/2)/a by their series: below |a| = 0.01 rad (a step's rotation at up to 1 rad/s and
+        # 100 Hz) the first omitted terms, a⁸/10321920 and a⁸/185794560, are below 1e-22: exact to rounding, and no
+        # sin/cos in the hot loop
+        c = 1.0 - a2 * (1.0 / 8.0 - a2 * (1.0 / 384.0 - a2 * (1.0 / 46080.0)))
+        s = 0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0 - a2 * (1.0 / 645120.0)))
     else:
         a = math.sqrt(a2)
         c = math.cos(0.5 * a)
         s = math.sin(0.5 * a) / a
     return c, s * x, s * y, s * z
+
+
+@njit(cache=True, inline="always")
+def _earth_terms_step(lat1, dlat, sl, cl, exact):
+    """The earth terms at lat1 = lat + dlat from sin and cos at lat by the angle-sum rule (a step moves the
+    latitude by under 1e-6 rad, where the series of cos and sin of dlat are exact to rounding); exactly every
+    ``exact`` step, so that rounding cannot accumulate."""
+    if exact or abs(dlat) > 1e-4:
+        return _earth_terms(lat1)
+    d2 = dlat * dlat
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0))
+    sd = dlat * (1.0 - d2 * (1.0 / 6.0))
+    sl1 = sl * cd + cl * sd
+    cl1 = cl * cd - sl * sd
+    s2 = sl1 * sl1
+    d = 1.0 - E2 * s2
+    q = math.sqrt(d)
+    return sl1, cl1, A * (1.0 - E2) / (d * q), A / q, G_EQ * (1.0 + K_SOM * s2) / q, s2
 
 
 @njit(cache=True, inline="always")
@@ -140,7 +161,7 @@ def _mechanize_kernel(state, dth, dv, dt, hold_vertical, store_every, out, sums)
         # position (trapezoidal)
         h1 = h if hold_vertical else h - 0.5 * (vd + vd1) * dt
         lat1 = lat + 0.5 * dt * (vn / (rn + h) + vn1 / (rn + h1))
-        sl1, cl1, rn1, re1, g01, s21 = _earth_terms(lat1)
+        sl1, cl1, rn1, re1, g01, s21 = _earth_terms_step(lat1, lat1 - lat, sl, cl, k & 1023 == 0)
         lon1 = lon + 0.5 * dt * (ve / ((re + h) * cl) + ve1 / ((re1 + h1) * cl1))
         a00 += c00
         a01 += c01
