@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 
 from insthermal.cli import main
 from insthermal.model import ThermalBiasModel
+from insthermal.outdir import OUTPUT_MARKER
 
 _FIXTURES = [HealthCheck.function_scoped_fixture]
 _HOSTILE_NUMBERS = st.one_of(st.sampled_from([float("nan"), float("inf"), -float("inf"), 0.0, -0.0, 1e308, -1e308,
@@ -193,3 +194,57 @@ def test_class9_every_output_follows_the_umask(tmp_path_factory, capsys, umask):
     assert stat.S_IMODE(os.stat(d / "out").st_mode) == 0o777 & ~umask
     for f in (d / "out").iterdir():
         assert stat.S_IMODE(os.stat(f).st_mode) == 0o666 & ~umask, f.name
+
+
+@settings(max_examples=15, deadline=None, derandomize=True)
+@given(n_centres=st.integers(min_value=1, max_value=6000), n=st.integers(min_value=1, max_value=2500),
+       seed=st.integers(min_value=0, max_value=2**16))
+def test_class8_a_large_model_predicts_in_chunks_what_it_predicts_in_one_piece(n_centres, n, seed):
+    """The chunked prediction (bounded memory for a 10 000-centre model) is the one-piece design matrix's."""
+    from insthermal.rbf import RBFNetwork, gaussian_design
+
+    rng = np.random.default_rng(seed)
+    c = np.sort(rng.uniform(-1, 1, n_centres))
+    d = {"method": "uniform", "centers": c.reshape(-1, 1).tolist(), "widths": rng.uniform(0.05, 1, n_centres).tolist(),
+         "weights": rng.normal(size=n_centres).tolist(), "bias": 0.3, "affine": [0.1]}
+    net = RBFNetwork.from_dict(d)
+    x = rng.uniform(-1.2, 1.2, n)
+    one = gaussian_design(x.reshape(-1, 1), net.centers_, net.widths_) @ net.weights_ + 0.1 * x + 0.3
+    np.testing.assert_allclose(net.predict(x), one, rtol=1e-12, atol=1e-12)
+
+
+@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(delay_s=st.floats(min_value=0.0, max_value=5.0), rerun=st.booleans())
+def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_factory, delay_s, rerun):
+    """SIGTERM at any moment of a run: it ends 0 with every output, or 130 (or killed before it started) with the
+    OUTDIR as it was before (none on a first run) and no staging left anywhere."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    d = tmp_path_factory.mktemp("k")
+    rec = static_nav_csv(d / "imu.csv", n=36000, rate_hz=100.0)
+    out = d / "out"
+    args = ["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "20", "-o", str(out)]
+    before = None
+    if rerun:
+        assert main(args) == 0
+        before = {p.name: p.read_bytes() for p in out.iterdir()}
+    p = subprocess.Popen([sys.executable, "-m", "insthermal.cli", *args], stderr=subprocess.PIPE,
+                         stdout=subprocess.DEVNULL)
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGTERM)
+    rc = p.wait(timeout=120)
+    # 130: interrupted; -SIGTERM: killed while the interpreter was starting or after insthermal had returned
+    assert rc in (0, 130, -signal.SIGTERM), p.stderr.read().decode()[-500:]
+    names = {x.name for x in d.iterdir()} | ({x.name for x in out.iterdir()} if out.exists() else set())
+    assert not [x for x in names if ".part" in x or "insthermal-stage" in x or x.startswith(".out.")], names
+    now = {x.name: x.read_bytes() for x in out.iterdir()} if out.exists() else None
+    complete = now is not None and {"solution.csv", "summary.json", "solution.png", OUTPUT_MARKER} <= set(now)
+    # never a partial set: the previous outputs (none on a first run), or the whole new one
+    assert complete or now == before, sorted(now or [])
+    if rc == 0:
+        assert complete
+    assert os.path.exists(rec)
