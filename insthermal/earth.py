@@ -49,7 +49,12 @@ _M_GRAV = OMEGA_IE**2 * A * A * B / GM
 @njit(cache=True, inline="always")
 def earth_terms(lat):
     """sin L, cos L, R_N, R_E, surface gravity g0(L) and sin²L — one sin, cos and sqrt (hot loops)."""
-    sl, cl = math.sin(lat), math.cos(lat)
+    return earth_terms_sc(math.sin(lat), math.cos(lat))
+
+
+@njit(cache=True, inline="always")
+def earth_terms_sc(sl, cl):
+    """:func:`earth_terms` from sin L and cos L (a loop that carries them from step to step)."""
     s2 = sl * sl
     d = 1.0 - E2 * s2
     sd = math.sqrt(d)

@@ -264,25 +264,22 @@ def measurements(ep, ekf, st, cfg):
 
 def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
     """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`run_epochs`)."""
-    from insthermal.navigate import _epoch_means
+    from insthermal.navigate import _epoch_means, _thermal_psds
 
     starts, ends, dt = ep.starts[e0:e1], ep.ends[e0:e1], record.dt
     counts = ends - starts
     if f_rows is not None:
         st.f_mean[e0:e1] = _epoch_means(f_rows, counts)
-    # the epochs' covering PSDs (as _covering_noise): the rate at each epoch's first row, the extrapolated epochs
+    # the epochs' covering PSDs (_thermal_psds, as _covering_noise takes them): the rate at each epoch's first row
     E = e1 - e0
+    outside = (_epoch_means(fl[:, None].astype(float), counts)[:, 0] > 0) if fl is not None else np.zeros(E, bool)
     extra_g, extra_a = np.zeros((E, 3)), np.zeros((E, 3))
-    if th.kr_g is not None:
-        extra_g += (th.kr_g * np.abs(th.accel_T[starts])[:, None]) ** 2 * cfg.temp_coeff_tau_s
-    if th.tc_g is not None or th.tc_gx is not None or th.tc_a is not None:
-        rr = np.abs(th.rate[starts])[:, None]
-        outside = (_epoch_means(fl[:, None].astype(float), counts)[:, 0] > 0) if fl is not None else np.zeros(E, bool)
-        for mask, tk, tau in ((outside, th.tc_gx, th.tau_x), (~outside, th.tc_g, cfg.temp_coeff_tau_s)):
-            if tk is not None:
-                extra_g[mask] += (tk * rr[mask]) ** 2 * tau
-        if th.tc_a is not None:
-            extra_a += (th.tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
+    g_rate, g_temp, acc = _thermal_psds(th, cfg, starts, outside)
+    for eg in (g_rate, g_temp):
+        if eg is not None:
+            extra_g += eg
+    if acc is not None:
+        extra_a += acc
     dim = ekf.DIM
     one = lambda *shape: np.zeros((1,) + shape)
     prior = (st.prior_state, st.prior_P, st.prior_b) if cfg.store_prior else (one(10), one(dim, dim), one(3))

@@ -129,23 +129,23 @@ def _epoch_means(rows, counts):
 
 
 def _align(record, model, rate, llh0, cfg, info):
-    """Static coarse alignment on the configured window (the first ``align_s``, a given span, or the longest still
-    span found), the thermal prediction removed first; ``init_heading`` replaces gyrocompassing."""
-    from insthermal.alignment import coarse_alignment, find_still_window
+    """Static coarse alignment on the configured window (the first ``align_s``, or a span — ``'auto'`` is resolved
+    to one before, by :func:`insthermal.alignment.start_at_window`), the thermal prediction removed first;
+    ``init_heading`` replaces gyrocompassing."""
+    from insthermal.alignment import coarse_alignment
 
     n, t_s, t0 = len(record), record.t_s, record.t0_s
     win = cfg.align_window_s
     thr = (cfg.align_max_rate_dps, cfg.align_max_accel_mps2)
     f_align = None
     if model is not None:
-        end = t_s[-1] if win is not None else t0 + cfg.align_s
+        # the prediction over the window's rows only
+        end = float(win[1]) if win is not None else t0 + cfg.align_s
         na = int(np.searchsorted(t_s, end, side="right"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
             f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na])
         f_align = np.vstack([f_align, np.zeros((n - na, 3))])
-    if isinstance(win, str):  # 'auto'
-        win = find_still_window(record, f_align, *thr)
     al = coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align, *thr, window_s=win,
                           heading=cfg.init_heading)
     info["alignment"] = {"rpy_deg": [float(x) for x in np.degrees(al.rpy)], "span_s": list(al.span_s),
@@ -518,7 +518,7 @@ def _covering_noise(k, d, cnt, fl, record, th, ep, cfg):
     whole datasheet slope where the model extrapolates), the accelerometer bias, and the attitude (unmodelled scale
     factor and misalignment over the epoch's rotation path L: m²·L²·τ/Δt²)."""
     dt, t_s, jj = record.dt, record.t_s, ep.starts[k]
-    extra = extra_a = extra_att = None
+    extra = extra_att = None
     if cfg.gyro_bias_psd is not None:
         extra = cfg.gyro_bias_psd(float(t_s[ep.ends[k] - 1]), 0.0 if th.rate is None else float(th.rate[jj]),
                                   bool(fl.any()) if fl is not None else False)
@@ -526,19 +526,30 @@ def _covering_noise(k, d, cnt, fl, record, th, ep, cfg):
         L = float(np.sqrt((d * d).sum(axis=1)).sum())
         T = cnt * dt
         extra_att = (cfg.gyro_sf_misalignment * L) ** 2 * th.tau_rot / (T * T)
+    g_rate, g_temp, extra_a = _thermal_psds(th, cfg, np.array([jj]), np.array([fl is not None and fl.any()]))
+    for eg in (g_rate, g_temp):
+        if eg is not None:
+            extra = eg[0] if extra is None else extra + eg[0]
+    return extra, None if extra_a is None else extra_a[0], extra_att
+
+
+def _thermal_psds(th, cfg, rows, outside):
+    """What the temperature drives in the covering PSDs of epochs whose first rows are ``rows`` (E,): the residual
+    bias's rate term (k_r·abs(d²T/dt²))²·τ and temperature walk (k·abs(dT/dt))²·τ — the datasheet slope and the
+    ramp's τ where the epoch extrapolates (``outside``, (E,) bool) — and the accelerometer bias's walk; each (E, 3),
+    or None where nothing covers it."""
+    g_rate = g_temp = acc = None
     if th.kr_g is not None:
-        eg = (th.kr_g * abs(float(th.accel_T[jj]))) ** 2 * cfg.temp_coeff_tau_s
-        extra = eg if extra is None else extra + eg
+        g_rate = (th.kr_g * np.abs(th.accel_T[rows])[:, None]) ** 2 * cfg.temp_coeff_tau_s
     if th.tc_g is not None or th.tc_gx is not None or th.tc_a is not None:
-        rr = abs(float(th.rate[jj]))
-        outside = fl is not None and fl.any()
-        tk, tau_k = (th.tc_gx, th.tau_x) if outside else (th.tc_g, cfg.temp_coeff_tau_s)
-        if tk is not None:
-            eg = (tk * rr) ** 2 * tau_k
-            extra = eg if extra is None else extra + eg
+        rr = np.abs(th.rate[rows])[:, None]
+        for mask, tk, tau in ((outside, th.tc_gx, th.tau_x), (~outside, th.tc_g, cfg.temp_coeff_tau_s)):
+            if tk is not None and mask.any():
+                g_temp = np.zeros((rows.size, 3)) if g_temp is None else g_temp
+                g_temp[mask] = (tk * rr[mask]) ** 2 * tau
         if th.tc_a is not None:
-            extra_a = (th.tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
-    return extra, extra_a, extra_att
+            acc = (th.tc_a * rr) ** 2 * cfg.temp_coeff_tau_s
+    return g_rate, g_temp, acc
 
 
 def _update_epoch(k, record, ep, cfg, s, ekf, st):

@@ -26,8 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from insthermal.earth import E2, G_EQ, K_SOM, OMEGA_IE, A
+from insthermal.earth import OMEGA_IE
 from insthermal.earth import earth_terms as _earth_terms
+from insthermal.earth import earth_terms_sc as _earth_terms_sc
 from insthermal.earth import gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
 
@@ -76,12 +77,7 @@ def _earth_terms_step(lat1, dlat, sl, cl, exact):
     d2 = dlat * dlat
     cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0))
     sd = dlat * (1.0 - d2 * (1.0 / 6.0))
-    sl1 = sl * cd + cl * sd
-    cl1 = cl * cd - sl * sd
-    s2 = sl1 * sl1
-    d = 1.0 - E2 * s2
-    q = math.sqrt(d)
-    return sl1, cl1, A * (1.0 - E2) / (d * q), A / q, G_EQ * (1.0 + K_SOM * s2) / q, s2
+    return _earth_terms_sc(sl * cd + cl * sd, cl * cd - sl * sd)
 
 
 @njit(cache=True, inline="always")

@@ -1,7 +1,6 @@
 """Unit paths (issue #13): every gyro and temperature unit, lab files with their own column names."""
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -9,7 +8,7 @@ import pytest
 from insthermal.cli import main
 from insthermal.model import ThermalBiasModel
 from insthermal.records import RecordWarning, ThermalRecord, read_record_csv, write_columns_csv
-from insthermal.units import gyro_unit_factor
+from insthermal.units import DPH_TO_RPS, gyro_unit_factor
 
 
 @pytest.fixture(scope="module")
@@ -74,12 +73,9 @@ def test_iso_time_stamps_and_a_lab_file_as_it_is(arrays, tmp_path):
 def _warmup(n=7200):
     t = np.arange(n) * 1.0
     T = 20.0 + 15.0 * (1 - np.exp(-t / 900.0))
-    g = np.column_stack([0.3 * (T - 20), -0.2 * (T - 20), 0.25 * (T - 20)]) * DPH_TO_RPS_ + 1e-5
-    g = g + 0.002 * DPH_TO_RPS_ * np.random.default_rng(1).standard_normal(g.shape)
+    g = np.column_stack([0.3 * (T - 20), -0.2 * (T - 20), 0.25 * (T - 20)]) * DPH_TO_RPS + 1e-5
+    g = g + 0.002 * DPH_TO_RPS * np.random.default_rng(1).standard_normal(g.shape)
     return t, T, g
-
-
-DPH_TO_RPS_ = math.radians(1.0) / 3600.0
 
 
 def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
