@@ -385,19 +385,13 @@ def moving_times(aids):
     ndarray, shape (M,) or None
         Time stamps, s (None without position or velocity fixes).
     """
-    from insthermal.earth import radii
-
     out = []
     for a in aids:
         if isinstance(a, VelocityFixes):
             speed = np.linalg.norm(a.v_n, axis=1)
             out.append(a.t_s[speed > STILL_MPS + 3.0 * np.linalg.norm(a.sigma_mps, axis=1)])
         elif isinstance(a, PositionFixes) and a.t_s.size > 1:
-            rn, re = np.array([radii(float(x)) for x in a.llh[1:, 0]]).reshape(-1, 2).T
-            d = np.column_stack([np.diff(a.llh[:, 0]) * (rn + a.llh[1:, 2]),
-                                 np.diff(a.llh[:, 1]) * (re + a.llh[1:, 2]) * np.cos(a.llh[1:, 0]),
-                                 np.diff(a.llh[:, 2])])
-            dt = np.diff(a.t_s)
+            step = np.array([np.linalg.norm(ned_position_error(a.llh[i + 1], a.llh[i])) for i in range(a.t_s.size - 1)])
             noise = 3.0 * np.sqrt(2.0) * np.linalg.norm(a.sigma_m[1:], axis=1)
-            out.append(a.t_s[1:][np.linalg.norm(d, axis=1) > STILL_MPS * dt + noise])
+            out.append(a.t_s[1:][step > STILL_MPS * np.diff(a.t_s) + noise])
     return np.concatenate(out) if out else None

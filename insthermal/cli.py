@@ -24,7 +24,7 @@ import warnings
 
 import numpy as np
 
-from insthermal.cliargs import _TRIPLES, HelpFormatter, _join_negative_values, _missing_inputs  # noqa: F401
+from insthermal.cliargs import HelpFormatter, _join_negative_values, _missing_inputs  # noqa: F401
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
 from insthermal.records import RecordWarning, check_outputs, read_record_csv

@@ -21,10 +21,6 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return h + " (default: %(default)s)"
 
 
-_TRIPLES = ("--init-llh", "--init-rpy", "--init-vel", "--init-heading", "--gyro-temp-coeff",
-            "--gyro-temp-coeff-extrapolated", "--accel-temp-coeff", "--gyro-rate-coeff")
-
-
 def _join_negative_values(argv):
     """``--init-llh -35,20,100`` → ``--init-llh=-35,20,100``: argparse takes a leading minus for an option (and its
     own negative-number test misses ``-1e-5``, ``-inf``). Only after a long option: no option starts ``-<digit>``."""

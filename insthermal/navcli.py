@@ -30,12 +30,13 @@ SOLUTION_COLUMNS = ("time_s", "latitude_deg", "longitude_deg", "height_m", "v_no
 def add_navigate_parser(sub, add_lab_opts):
     """The ``navigate`` subcommand's options (``add_lab_opts`` adds the lab-file options every reader shares)."""
     from insthermal.cliargs import HelpFormatter
+    from insthermal.kalman import ENGINES
     from insthermal.units import GYRO_UNITS
 
     nv = sub.add_parser("navigate", help="run the INS + residual-bias filter on an IMU record and its aiding",
                         formatter_class=HelpFormatter,
                         epilog="example: insthermal navigate imu.csv -m fog.json --position gnss.csv "
-                               "--velocity gnss_vel.csv --align-s 300 -o nav")
+                               "--velocity gnss_vel.csv --align auto -o nav")
     nv.add_argument("record", metavar="RECORD.csv",
                     help="time_s, gyro_x..z, accel_x..z[, temperature_c]; rates unless --increments")
     nv.add_argument("-m", "--model", default=None, metavar="MODEL.json", help="thermal model (needs temperature_c)")
@@ -90,7 +91,7 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--vertical", choices=("auto", "free", "hold"), default="auto",
                     help="vertical channel; auto holds it when there is no aiding")
     nv.add_argument("--output-interval-s", type=float, default=1.0, help="solution (and propagation) interval, s")
-    nv.add_argument("--engine", choices=("compiled", "filterpy"), default="compiled",
+    nv.add_argument("--engine", choices=ENGINES, default="compiled",
                     help="who runs the filter's predict and update: the compiled twin, or filterpy's "
                          "ExtendedKalmanFilter (the engine of record; same numbers to 1e-10, several times slower)")
     nv.add_argument("--gyro-arw", type=float, default=None, help="filter: gyro angle random walk, deg/√h (0.002)")
