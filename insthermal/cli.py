@@ -562,6 +562,22 @@ def _cmd_demo(a):
     return _simulate(scn, a)
 
 
+def _interrupted(e):
+    """Whether an error was caused by an interrupt (a C extension being imported when it came fails with an
+    ImportError whose context is the interrupt)."""
+    while e is not None:
+        if isinstance(e, KeyboardInterrupt | _Terminated):
+            return True
+        e = e.__context__
+    return False
+
+
+class _Terminated(BaseException):
+    """SIGTERM, handled as Ctrl-C is. Not a KeyboardInterrupt: once one has passed through an interpreter-level
+    evaluation that a library runs (numba's loading of cached code), CPython ends the process through SIGINT (-2)
+    even after insthermal has handled it and returned 130."""
+
+
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -575,7 +591,7 @@ def main(argv=None):
 
     def _terminate(signum, frame):
         # SIGTERM (kill, a batch system's time limit) is an interrupt like Ctrl-C: staged outputs are removed
-        raise KeyboardInterrupt
+        raise _Terminated
 
     try:
         old_term = signal.signal(signal.SIGTERM, _terminate)
@@ -590,7 +606,7 @@ def main(argv=None):
     except (ValueError, OSError, RuntimeError) as e:
         print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Terminated):
         print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
         return 130
     except MemoryError:
@@ -598,6 +614,9 @@ def main(argv=None):
               "--average-s", file=sys.stderr)
         return 2
     except Exception as e:  # a bug, not bad input: one line, no traceback, and say so
+        if _interrupted(e):
+            print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+            return 130
         print(f"insthermal {a.cmd}: internal error ({type(e).__name__}: {e}); please report it with the command "
               "line", file=sys.stderr)
         return 1

@@ -11,7 +11,10 @@ or a callable residual PSD run epoch by epoch in Python instead.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
+import threading
 
 import numpy as np
 from numba import njit
@@ -262,6 +265,23 @@ def measurements(ep, ekf, st, cfg):
             "epoch": np.full(off, -1, dtype=np.int64), "dof": np.full(off, 3, dtype=np.int64)}
 
 
+@contextlib.contextmanager
+def _uninterrupted():
+    """SIGINT and SIGTERM held back while a compiled call loads and runs, delivered after it: a Python handler that
+    raises inside numba's dispatcher (its first call loads the cached code) left it half-initialised — a crash
+    (SIGSEGV) or an exit through SIGINT after insthermal had already reported the interrupt. A block of epochs is a
+    fraction of a second, so Ctrl-C still ends the run at once, between blocks."""
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
+
+
 def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
     """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`run_epochs`)."""
     from insthermal.navigate import _epoch_means, _thermal_psds
@@ -287,15 +307,16 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
                                                                      one(dim), one(3))
     gb, ab = ekf.gyro_bias_.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
-    x, P, Phi, Qd, elapsed = run_epochs(
-        s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
-        hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,
-        float(cfg.gyro_sf_misalignment or 0.0), float(th.tau_rot), ekf.kf.x[:, 0].copy(), ekf.kf.P, ekf._qc,
-        ekf._gm_rate, ekf.bias_instability_cov, gb, ab, sf, ma, ekf.has_scale_factor, ekf.i_misalignment,
-        ekf.rotates, fast["codes"], fast["idx"], fast["t"], fast["val"], fast["sig"], st.post, st.sig, st.P_att,
-        st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
-        st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
-        bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
+    with _uninterrupted():
+        x, P, Phi, Qd, elapsed = run_epochs(
+            s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
+            hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,
+            float(cfg.gyro_sf_misalignment or 0.0), float(th.tau_rot), ekf.kf.x[:, 0].copy(), ekf.kf.P, ekf._qc,
+            ekf._gm_rate, ekf.bias_instability_cov, gb, ab, sf, ma, ekf.has_scale_factor, ekf.i_misalignment,
+            ekf.rotates, fast["codes"], fast["idx"], fast["t"], fast["val"], fast["sig"], st.post, st.sig, st.P_att,
+            st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
+            st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
+            bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
     ekf.gyro_bias_, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
     ekf.t_s += elapsed
