@@ -27,6 +27,7 @@ CASES = {
     "land10": ("land_vehicle_gnss.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ("thermal.ambient_c=30",)),
     "land5-ekf": ("land_vehicle_gnss.toml", "ekf", 3600.0, 10.0, 3600.0, ("thermal.ambient_c=25",)),
     "land-thermal-off": ("land_vehicle_gnss.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ("imu.thermal=false",)),
+    "land-thermal-off-ekf": ("land_vehicle_gnss.toml", "ekf", 3600.0, 10.0, 3600.0, ("imu.thermal=false",)),
     "static": ("static_warmup_zupt.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ()),
     "static5": ("static_warmup_zupt.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ("thermal.ambient_c=25",)),
     "nhc": ("land_vehicle_nhc.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ()),
@@ -66,7 +67,7 @@ def main():
         for tuning in a.tunings.split(","):
             t0 = time.perf_counter()
             m = measure(case, tuning, a.runs)
-            line = f"{case:<17} {tuning:<13}"
+            line = f"{case:<21} {tuning:<13}"
             for k, lab in (("attitude", "att"), ("gyro_bias", "bias")):
                 under, band, mean, rz = m[k]
                 line += (f" {lab} under {under:4.0%} band {band:4.0%} mean {mean:5.2f} "

@@ -85,6 +85,12 @@ class EKFConfig:
         instantaneous bias): :attr:`ResidualBiasEKF.bias_instability_var`.
     gyro_bias_instability_tau_s : array_like (3,)
         Its correlation time, s.
+    gyro_bias_instability_states : bool
+        Carry the instability as three Gauss–Markov states of its own (the last three, σ and τ as above) instead
+        of attitude noise: the gyro bias is then the random constant plus the Gauss–Markov part, which is what a
+        datasheet's turn-on bias and in-run instability describe. The attitude-noise bound over-covers the
+        integral at short lags and cannot say that the instantaneous bias is correlated with what the filter has
+        seen; the states carry both, and the reported bias (its estimate and covariance) is the sum.
     misalignment_states : bool
         Add six gyro misalignment / non-orthogonality states (the off-diagonal of M in δω = M·ω, random
         constants, rad): what turns a vehicle's tilt in its turns. Observable only while the body rotates.
@@ -108,6 +114,7 @@ class EKFConfig:
     gyro_bias_instability_tau_s: tuple = (300.0, 300.0, 300.0)
     misalignment_states: bool = False
     gyro_misalignment_sigma: float = 1e-4
+    gyro_bias_instability_states: bool = False
 
     def __post_init__(self):
         # upper bounds far beyond any unit (a consumer MEMS: ARW 9e-5 rad/√s, bias 0.2 rad/s): above them the
@@ -211,7 +218,8 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
     specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
     With ``sf`` the gyro scale-factor errors (states 15–17) drive the attitude error through C_nb·diag(ω_ib_b);
     with ``ima`` ≥ 0 the six off-diagonal misalignments m (states ima…ima+5; δω_r = m_rc·ω_c) through
-    C_nb[:, r]·ω_c.
+    C_nb[:, r]·ω_c. A ``gm_rate`` of six entries carries a second gyro-bias part as the last three states
+    (the Gauss–Markov instability, −1/τ on their diagonal from ``gm_rate[3:]``), driving the attitude like the first.
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
@@ -234,6 +242,11 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
     F[6:9, 9:12] = C_nb
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
+    if gm_rate.shape[0] == 6:
+        ib = n - 3
+        F[6:9, ib:ib + 3] = C_nb
+        for i in range(3):
+            F[ib + i, ib + i] = gm_rate[3 + i]
     if sf:
         for j in range(3):
             for i in range(3):
@@ -329,16 +342,22 @@ class ResidualBiasEKF:
         # the misalignment states come after the scale factors (or after the accelerometer biases)
         self.i_misalignment = 15 + 3 * self.has_scale_factor if c.misalignment_states else -1
         self.DIM = 15 + 3 * self.has_scale_factor + 6 * bool(c.misalignment_states)
+        # the instability's own states come last
+        states_bi = c.gyro_bias_instability is not None and bool(c.gyro_bias_instability_states)
+        self.i_instability = self.DIM if states_bi else -1
+        self.DIM += 3 * states_bi
         self.rotates = self.has_scale_factor or bool(c.misalignment_states)
         self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
         self.kf.x = np.zeros((self.DIM, 1))
         p0 = np.r_[np.full(3, c.pos_sigma_m), np.full(3, c.vel_sigma_mps), c.att_sigma_rad, c.gyro_bias_sigma,
                    c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma),
-                   np.full(6 if c.misalignment_states else 0, c.gyro_misalignment_sigma)]
+                   np.full(6 if c.misalignment_states else 0, c.gyro_misalignment_sigma),
+                   np.asarray(c.gyro_bias_instability, dtype=float) if states_bi else np.zeros(0)]
         self.kf.P = np.diag(p0**2)
         self.gyro_sf_ = np.zeros(3)
         self.gyro_misalignment_ = np.zeros(6)
-        self.gyro_bias_ = np.zeros(3)
+        # the accumulated bias estimate: the first part, then (with instability states) the Gauss–Markov part
+        self._gb = np.zeros(6 if states_bi else 3)
         # measurement matrices of the velocity (ZUPT, velocity fix) and position updates
         self._H_vel = np.zeros((3, self.DIM))
         self._H_vel[:, 3:6] = I3
@@ -356,6 +375,11 @@ class ResidualBiasEKF:
         self._gm_rate = np.where(gm, -1.0 / np.where(gm, tau, 1.0), 0.0)
         sig_b = np.asarray(c.gyro_bias_sigma, dtype=float)
         qb = np.where(gm, 2 * sig_b**2 / np.where(gm, tau, 1.0), np.asarray(c.gyro_bias_rw, float))
+        q_bi = np.zeros(0)
+        if states_bi:
+            tau_bi = np.asarray(c.gyro_bias_instability_tau_s, dtype=float)
+            self._gm_rate = np.concatenate([self._gm_rate, -1.0 / tau_bi])
+            q_bi = 2 * np.asarray(c.gyro_bias_instability, dtype=float) ** 2 / tau_bi
         # accelerometer bias: a random walk; by default a token one (0.1 % of σ an hour)
         qa = (np.full(3, (1e-3 * np.asarray(c.accel_bias_sigma, dtype=float)).max() ** 2 / 3600.0)
               if c.accel_bias_rw is None else np.asarray(c.accel_bias_rw, dtype=float))
@@ -363,7 +387,7 @@ class ResidualBiasEKF:
         # the fast instability as attitude noise (isotropic: the largest axis, since ψ lives in n)
         self.bias_instability_var = np.zeros(3)
         q_att = c.gyro_arw**2
-        if c.gyro_bias_instability is not None:
+        if c.gyro_bias_instability is not None and not states_bi:
             s_bi = np.asarray(c.gyro_bias_instability, dtype=float)
             self.bias_instability_var = s_bi**2
             q_att += float(np.max(2 * s_bi**2 * np.asarray(c.gyro_bias_instability_tau_s, dtype=float)))
@@ -372,7 +396,22 @@ class ResidualBiasEKF:
                                    qa, np.full(3 if c.scale_factor_states else 0,
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0),
                                    np.full(6 if c.misalignment_states else 0,
-                                           (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0)])
+                                           (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0), q_bi])
+
+    @property
+    def gyro_bias_(self):
+        """The accumulated residual gyro bias estimate, rad/s (body), shape (3,): with instability states the sum
+        of the constant and the Gauss–Markov part."""
+        g = self._gb
+        return g if g.shape[0] == 3 else g[:3] + g[3:]
+
+    def bias_cov(self, P):
+        """The covariance of the reported gyro bias from the filter's P (n, n): the bias block, plus the instability
+        (its states' block and the cross terms, or its variance where it is not a state), shape (3, 3)."""
+        i = self.i_instability
+        if i < 0:
+            return P[9:12, 9:12] + self.bias_instability_cov
+        return P[9:12, 9:12] + P[i:i + 3, i:i + 3] + P[9:12, i:i + 3] + P[i:i + 3, 9:12]
 
     @property
     def P(self):
@@ -444,7 +483,7 @@ class ResidualBiasEKF:
         # the mean of the accumulated bias estimate follows the Gauss–Markov decay
         if self._decay[0] != dt:
             self._decay = (dt, np.exp(self._gm_rate * dt))
-        self.gyro_bias_ = self.gyro_bias_ * self._decay[1]
+        self._gb = self._gb * self._decay[1]
         self.t_s += dt
 
     def _check_time(self, t_s, name):
@@ -592,7 +631,8 @@ class ResidualBiasEKF:
         if state.dtype != np.float64 or state.ndim != 1 or state.size < 10:
             raise ValueError(f"`state` must be a float array of at least 10 elements, got {state.shape}")
         _correct_nav(state, x)
-        self.gyro_bias_ = self.gyro_bias_ + x[9:12]
+        i = self.i_instability
+        self._gb = self._gb + (x[9:12] if i < 0 else np.concatenate([x[9:12], x[i:i + 3]]))
         self.accel_bias_ = self.accel_bias_ + x[12:15]
         if self.has_scale_factor:
             self.gyro_sf_ = self.gyro_sf_ + x[15:18]

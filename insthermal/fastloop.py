@@ -105,12 +105,17 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     C3 = np.empty((1, 3, 3))
     f1 = np.empty((1, 3))
     w1 = np.zeros((1, 3))
+    # with instability states gb holds the constant part, then the Gauss–Markov part (the last three states)
+    two = gb.shape[0] == 6
+    ib = n - 3 if two else -1
+    gt = np.empty(3)
     for i in range(E):
         k = e0 + i
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
-        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates)
-        b_est[k, :] = f_mean[k] + gb
+        _total(gb, gt)
+        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, ab, sf, ma, has_sf, ima, rotates)
+        b_est[k, :] = f_mean[k] + gt
         sums[:] = 0.0
         _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums)
         T = cnt * dt
@@ -138,7 +143,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 w1[0, c] = acc / T
         Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima)
         x, P = _kf_predict(Phi, P, Qd, x)
-        for c in range(3):
+        for c in range(gb.shape[0]):
             gb[c] = gb[c] * math.exp(gm_rate[c] * T)
         elapsed += T
         if smooth:
@@ -180,6 +185,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             for c in range(3):
                 gb[c] += x[9 + c]
                 ab[c] += x[12 + c]
+                if two:
+                    gb[3 + c] += x[ib + c]
             if has_sf:
                 for c in range(3):
                     sf[c] += x[15 + c]
@@ -188,9 +195,17 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                     ma[c] += x[ima + c]
             x = np.zeros(n)
         if smooth:
-            B_o[k, :] = gb
-        _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est)
+            _total(gb, gt)
+            B_o[k, :] = gt
+        _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib)
     return x, P, Phi, Qd, elapsed
+
+
+@njit(cache=True)
+def _total(gb, out):
+    """The reported bias estimate: gb (3,), or the sum of its two parts (6,)."""
+    for c in range(3):
+        out[c] = gb[c] + gb[3 + c] if gb.shape[0] == 6 else gb[c]
 
 
 @njit(cache=True)
@@ -218,15 +233,19 @@ def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima
 
 
 @njit(cache=True)
-def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est):
-    """What the run keeps of epoch k: the state, every σ, the attitude and bias covariance, the estimates."""
+def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib):
+    """What the run keeps of epoch k: the state, every σ, the attitude and bias covariance (with instability
+    states at ``ib`` ≥ 0: of the sum of both parts), the estimates."""
     post[k, :] = s[:10]
     for c in range(P.shape[0]):
         sigo[k, c] = math.sqrt(P[c, c])
     for a in range(3):
         for c in range(3):
             P_att[k, a, c] = P[6 + a, 6 + c]
-            P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
+            if ib < 0:
+                P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
+            else:
+                P_bg[k, a, c] = P[9 + a, 9 + c] + P[ib + a, ib + c] + P[9 + a, ib + c] + P[ib + a, 9 + c]
     a_est[k, :] = ab
     sf_est[k, :] = sf
     if ma_est.shape[0] > 0:
@@ -305,7 +324,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
     prior = (st.prior_state, st.prior_P, st.prior_b) if cfg.store_prior else (one(10), one(dim, dim), one(3))
     smooth = (st.Phi, st.Pp, st.Pu, st.x, st.B) if cfg.smooth else (one(dim, dim), one(dim, dim), one(dim, dim),
                                                                      one(dim), one(3))
-    gb, ab = ekf.gyro_bias_.copy(), ekf.accel_bias_.copy()
+    gb, ab = ekf._gb.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
     with _uninterrupted():
         x, P, Phi, Qd, elapsed = run_epochs(
@@ -318,7 +337,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
             st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
             bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
-    ekf.gyro_bias_, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
+    ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
     ekf.t_s += elapsed
 
 

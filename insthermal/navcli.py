@@ -101,10 +101,14 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--gyro-bias-tau-s", type=float, default=None,
                     help="filter: its correlation time, s ('inf': a random constant; 3600)")
     nv.add_argument("--gyro-bias-instability", type=float, default=None, metavar="DPH",
-                    help="filter: gyro bias instability, deg/h: a fast Gauss–Markov part kept out of the bias "
-                         "state and bounded by attitude noise 2σ²τ (use with --gyro-bias-tau-s inf)")
+                    help="filter: gyro bias instability, deg/h: a fast Gauss–Markov part beside the bias state "
+                         "(use with --gyro-bias-tau-s inf; see --gyro-bias-instability-model)")
     nv.add_argument("--gyro-bias-instability-tau-s", type=float, default=None,
                     help="filter: its correlation time, s (300)")
+    nv.add_argument("--gyro-bias-instability-model", choices=("states", "attitude-noise"), default=None,
+                    help="filter: how the instability is carried: three Gauss–Markov states of its own (the "
+                         "default with --imu: the datasheet's bias exactly), or attitude noise 2σ²τ (the default "
+                         "without)")
     nv.add_argument("--accel-bias-sigma", type=float, default=None, help="filter: accelerometer bias σ, µg (25)")
     nv.add_argument("--scale-factor-states", action="store_true",
                     help="filter: estimate the three gyro scale factors (observable while the body turns)")

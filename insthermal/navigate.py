@@ -338,7 +338,8 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
         info["ekf_config"] = ekf_cfg
         info["state_names"] = _STATE_NAMES[:15 + 3 * ekf.has_scale_factor] + (
             ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
-            if ekf.i_misalignment >= 0 else ())
+            if ekf.i_misalignment >= 0 else ()) + (
+            ("gyro_bias_gm_x", "gyro_bias_gm_y", "gyro_bias_gm_z") if ekf.i_instability >= 0 else ())
     return s, ekf, ekf_cfg, p0_extra
 
 
@@ -506,7 +507,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     P = ekf.P
     np.sqrt(P.diagonal(), out=st.sig[k])
     st.P_att[k] = P[6:9, 6:9]
-    np.add(P[9:12, 9:12], ekf.bias_instability_cov, out=st.P_bg[k])
+    st.P_bg[k] = ekf.bias_cov(P)
     st.a_est[k] = ekf.accel_bias_
     st.sf_est[k] = ekf.gyro_sf_
     if st.ma_est is not None:
@@ -591,8 +592,9 @@ def _solution(record, ep, ekf, st, info):
                                   lg["skipped"][used], int((~used).sum()), lg["dof"][used])
     sig = st.sig
     if ekf is not None:
-        # the instantaneous bias: the states' part and the instability that is not a state
-        sig[:, 9:12] = np.sqrt(sig[:, 9:12] ** 2 + ekf.bias_instability_var)
+        # the instantaneous bias: the states' part and the instability (its states, or what is not a state)
+        sig[:, 9:12] = (np.sqrt(sig[:, 9:12] ** 2 + ekf.bias_instability_var) if ekf.i_instability < 0 else
+                        np.sqrt(np.diagonal(st.P_bg, axis1=1, axis2=2)))
     post = st.post
     return NavSolution(t_s=record.t_s[ep.ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(),
                        q_nb=post[:, 6:10].copy(), gyro_bias=st.b_est, gyro_bias_thermal=st.f_mean,
@@ -625,8 +627,9 @@ def _smooth(sol, record, th, ep, ekf, st):
         T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ep.ends - ep.starts).T
     try:
         # the smoothed covariance takes the place of the filtered one (read before it is overwritten)
-        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu)
-        Pb = Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
+        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu, second_bias=ekf.i_instability)
+        Pb = np.stack([ekf.bias_cov(p) for p in Ps]) if ekf.i_instability >= 0 else \
+            Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
         sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
         sd[:, 9:12] = np.sqrt(np.diagonal(Pb, axis1=1, axis2=2))
     finally:

@@ -35,7 +35,7 @@ class _SmootherSpill:
         self._dir.cleanup()
 
 
-def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None):
+def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1):
     """Rauch–Tung–Striebel pass over a closed-loop error-state filter's stored epochs.
 
     In closed loop the error state is reset after every update: the estimate relative to the corrected
@@ -58,6 +58,9 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None):
     out : ndarray, shape (K, n, n), optional
         Where to put the smoothed covariance; may be ``P_post`` itself (each Pₖ|ₖ is read before Pˢₖ is
         written), which saves a copy of the largest array.
+    second_bias : int
+        Index of a second part of the gyro bias (instability states, fed back by addition too; -1: none): the
+        smoothed bias adds its smoothed error.
 
     Returns
     -------
@@ -78,4 +81,5 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None):
         nxt = Pk + C @ (nxt - P_prior[k + 1]) @ C.T
         nxt = 0.5 * (nxt + nxt.T)
         Ps[k] = nxt
-    return bias_post + xs[:, 9:12], Ps
+    b = xs[:, 9:12] if second_bias < 0 else xs[:, 9:12] + xs[:, second_bias:second_bias + 3]
+    return bias_post + b, Ps

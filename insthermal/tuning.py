@@ -39,7 +39,8 @@ __all__ = ["filter_values", "nav_config", "config_from_values", "DEFAULTS", "GYR
 DEFAULTS = {
     # the values navigate uses without --imu (a navigation-grade FOG's; kept as they were)
     "gyro_arw": 0.002, "accel_vrw": 2.5e-5, "gyro_bias_sigma": 0.01, "gyro_bias_tau_s": 3600.0,
-    "gyro_bias_instability": None, "gyro_bias_instability_tau_s": 300.0, "accel_bias_sigma": 25.0,
+    "gyro_bias_instability": None, "gyro_bias_instability_tau_s": 300.0,
+    "gyro_bias_instability_model": "attitude-noise", "accel_bias_sigma": 25.0,
     "gyro_sf_sigma": 1000.0, "gyro_misalignment_sigma": 100.0, "accel_bias_instability": 5.0,
     "accel_bias_tau_s": 600.0, "gyro_temp_coeff": None, "gyro_temp_coeff_extrapolated": None,
     "accel_temp_coeff": None, "gyro_rate_coeff": None, "temp_coeff_tau_s": 600.0, "gyro_sf_misalignment": None,
@@ -127,9 +128,14 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     why["gyro_bias_tau_s"] = ("random constant: the turn-on part dominates" if split else
                               f"{_SLOW_TAU_S:g} s Gauss–Markov: the slow thermal part dominates")
     if split and bi > 0:
-        v["gyro_bias_instability"] = bi
+        # a model's shape carries its calibration run's instability as a function of temperature (a 4-centre curve
+        # over an hour follows most of a 10 min Gauss–Markov realisation): the test run meets that one and its own
+        v["gyro_bias_instability"] = bi * (math.sqrt(2) if model is not None else 1.0)
         v["gyro_bias_instability_tau_s"] = spec.gyro_bias_instability_tau_s
-        why["gyro_bias_instability"] = "spec gyro.bias_instability_dph, as attitude noise 2σ²τ"
+        v["gyro_bias_instability_model"] = "states"
+        why["gyro_bias_instability"] = ("spec gyro.bias_instability_dph" + (" × √2 (the calibration run's, in the "
+                                        "model's shape, and the run's own)" if model is not None else "")
+                                        + ", as three Gauss–Markov states")
     if T is not None:
         v["gyro_temp_coeff"] = _fmt(walk)
         v["accel_temp_coeff"] = _fmt(np.full(3, spec.accel_bias_temp_coeff_ug_per_c))
@@ -230,6 +236,13 @@ def _tau_or_auto(text, flag):
     return v
 
 
+def _instability_model(v):
+    m = v.get("gyro_bias_instability_model", "attitude-noise")
+    if m not in ("states", "attitude-noise"):
+        raise ValueError(f"--gyro-bias-instability-model must be 'states' or 'attitude-noise', got {m!r}")
+    return m
+
+
 def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=False, tilt_sigma_deg=0.005,
                            heading_sigma_deg=0.05):
     """The :class:`~insthermal.ekf.EKFConfig` of a values dict (:func:`filter_values`, edge units)."""
@@ -246,10 +259,14 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     if ab > 1e6:
         raise ValueError(f"--accel-bias-instability = {ab!r} µg is beyond any unit (at most 1e6 µg); check its unit")
     bi = {}
+    if _instability_model(v) == "states" and v.get("gyro_bias_instability") is None:
+        raise ValueError("--gyro-bias-instability-model states needs a bias instability (--gyro-bias-instability, "
+                         "or an --imu specification with one)")
     if v.get("gyro_bias_instability") is not None:
         bi = {"gyro_bias_instability": (_positive(v["gyro_bias_instability"], "--gyro-bias-instability")
                                         * DPH_TO_RPS,) * 3,
-              "gyro_bias_instability_tau_s": (v["gyro_bias_instability_tau_s"],) * 3}
+              "gyro_bias_instability_tau_s": (v["gyro_bias_instability_tau_s"],) * 3,
+              "gyro_bias_instability_states": _instability_model(v) == "states"}
     return EKFConfig(**bi, scale_factor_states=scale_factor_states, gyro_sf_sigma=v["gyro_sf_sigma"] * 1e-6,
                      misalignment_states=misalignment_states,
                      gyro_misalignment_sigma=v["gyro_misalignment_sigma"] * 1e-6,

@@ -124,6 +124,10 @@ def specification_config(scn, spec, v, model, init, record, **extra):
     state and its σ are what the user is told (``--init-rpy``, ``--init-tilt-sigma`` …)."""
     from insthermal.tuning import nav_config
 
+    if record is None:
+        # the user's path always has its record: its temperature sets the walks, the ramp time and the ambient shift
+        raise ValueError("the specification tuning needs the run's record (`record=`): without its temperature the "
+                         "filter would be tuned for a record nobody has")
     e, aid = scn["ekf"], scn["aiding"]
     use_ekf = v.endswith("ekf")
     return nav_config(scenario_datasheet(scn, spec), record, model if use_ekf or model is not None else None,

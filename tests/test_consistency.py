@@ -50,6 +50,21 @@ def test_land_vehicle_gnss_full_error_model_is_consistent(variant):
     assert anees_a.mean() > 1.0
 
 
+def test_a_world_of_random_errors_tuned_from_its_datasheet_is_consistent_both_ways():
+    """Issue #20: where the simulated unit has only random errors (no thermal law) and its datasheet is the truth,
+    the filter tuned from that datasheet alone (``ekf.tuning = "specification"``, variant 'ekf': what ``navigate
+    --imu imu.toml`` does) is neither over- nor under-confident: the ANEES of attitude and bias inside the two-sided
+    band on > 90 % of the epochs. The instability as three Gauss–Markov states gives 96 % and 99 %; carried as
+    attitude noise 2σ²τ beside a random constant it gave 89 % and 81 % (20 seeds, the same records)."""
+    r = nees_campaign("land_vehicle_gnss.toml", "ekf", 3600.0, 10.0, 3600.0,
+                      over=("imu.thermal=false", "ekf.tuning=specification"), runs=RUNS)
+    for k in ("attitude", "gyro_bias"):
+        a = r[f"nees_{k}"].mean(axis=0)
+        assert np.mean((a > LO) & (a < HI)) > 0.9, (k, np.mean((a > LO) & (a < HI)))
+        rz = np.sqrt(np.mean(r[f"z_{k}"].reshape(-1, 3) ** 2, axis=0))
+        assert np.all((rz > 0.75) & (rz < 1.25)), (k, rz)
+
+
 @pytest.mark.parametrize("ambient", ["thermal.ambient_c=30", "thermal.ambient_c=10;calibration.ambient_c=30"])
 def test_land_vehicle_away_from_the_calibration_ambient_is_never_over_confident(ambient):
     """The bench model used 10 °C (20 °C) from its calibration ambient: the map from sensor temperature to

@@ -275,6 +275,44 @@ def test_bias_instability_outside_the_state_is_the_attitude_walk_that_bounds_its
     assert np.array(var_path)[-1] == pytest.approx(closed[-1], rel=0.1)
 
 
+def test_instability_states_carry_the_datasheet_bias_exactly():
+    """EKFConfig.gyro_bias_instability_states: the bias is a random constant plus a Gauss–Markov part of its own
+    (three states, the last): the reported bias keeps its stationary variance σ_c² + σ_bi² without measurements,
+    and the attitude variance is the closed form of the integral of that bias, σ_c²t² + 2σ_bi²τ[t − τ(1 − e^(−t/τ))]
+    (not the 2σ_bi²τ·t of the attitude-noise bound, larger at every t); both paths of the bias feed back."""
+    s_c, s_bi, tau = 0.01 * DPH_TO_RPS, 0.5 * DPH_TO_RPS, 300.0
+    cfg = EKFConfig(gyro_arw=1e-9, gyro_bias_sigma=(s_c,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
+                    gyro_bias_rw=(0.0,) * 3, gyro_bias_instability=(s_bi,) * 3,
+                    gyro_bias_instability_tau_s=(tau,) * 3, gyro_bias_instability_states=True,
+                    att_sigma_rad=(1e-9,) * 3)
+    f = ResidualBiasEKF(cfg)
+    noise = ResidualBiasEKF(dataclasses.replace(cfg, gyro_bias_instability_states=False))
+    assert f.DIM == 18 and f.i_instability == 15 and noise.DIM == 15 and noise.i_instability == -1
+    np.testing.assert_array_equal(f.bias_instability_var, 0.0)
+    C, fn = np.eye(3), np.array([0.0, 0.0, -9.8])
+    t = 0.0
+    for _ in range(60):  # 60 s: the Schuler and earth-rate couplings are negligible (checked below at 1e-3)
+        f.propagate(1.0, C, fn, 0.7, 0.0, np.zeros(3))
+        noise.propagate(1.0, C, fn, 0.7, 0.0, np.zeros(3))
+        t += 1.0
+    Pb = f.bias_cov(f.P)
+    # (to the trapezoidal Q_d's error over 1 s steps, of order (Δt/τ)² = 1e-5)
+    np.testing.assert_allclose(np.diag(Pb), s_c**2 + s_bi**2, rtol=1e-5)
+    closed = s_c**2 * t**2 + 2 * s_bi**2 * tau * (t - tau * (1 - np.exp(-t / tau)))
+    # the down axis (ψ_d: no Schuler coupling to the level velocity errors)
+    assert f.P[8, 8] == pytest.approx(closed, rel=1e-3)
+    assert noise.P[8, 8] == pytest.approx(s_c**2 * t**2 + 2 * s_bi**2 * tau * t, rel=1e-3)
+    assert noise.P[8, 8] > 1.1 * f.P[8, 8]
+    # the correction feeds both parts back: the reported bias is their sum, the Gauss–Markov part decays
+    x = np.zeros(f.DIM)
+    x[9:12], x[15:18] = 1e-7, 2e-7
+    f.kf.x = x.reshape(-1, 1)
+    f.correct(np.r_[0.7, 0.0, 0.0, np.zeros(3), 1.0, 0.0, 0.0, 0.0, np.zeros(6)])
+    np.testing.assert_allclose(f.gyro_bias_, 3e-7, rtol=1e-15)
+    f.propagate(tau, C, fn, 0.7, 0.0, np.zeros(3))
+    np.testing.assert_allclose(f.gyro_bias_, 1e-7 + 2e-7 * np.exp(-1.0), rtol=1e-12)
+
+
 def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply():
     """δω_r = m_rc·ω_c: each misalignment state turns ψ at C_nb[:, r]·ω_c; the feedback removes M̂·d from the
     increments; 15 + 3 + 6 = 24 states."""
@@ -297,10 +335,11 @@ def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply()
     np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
 
 
-@pytest.mark.parametrize("states", [15, 24])
+@pytest.mark.parametrize("states", [15, 18, 24])
 def test_the_compiled_twin_is_filterpy(states):
     """The compiled engine runs filterpy's predict and update equations: on the same record (a land vehicle with
-    GNSS position and velocity, 15 or 24 states) states and covariances agree to 1e-10 relative, NIS to 1e-9."""
+    GNSS position and velocity, 15, 18 (instability states) or 24 states) states and covariances agree to 1e-10
+    relative, NIS to 1e-9."""
 
     from insthermal.navigate import NavConfig, navigate
     from sim.closedloop import initial_rpy, make_aiding, make_imu_record
@@ -311,8 +350,10 @@ def test_the_compiled_twin_is_filterpy(states):
     rec, truth = make_imu_record(tr, ImuErrorModel(get_preset("navigation"), seed=2), sol, sensor_reading(sol), 20)
     aids = make_aiding(tr, truth, "gnss", 0.5, 5, velocity_sigma=0.05)
     rot = states == 24
+    bi = {} if states != 18 else dict(gyro_bias_instability=(0.005 * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
+                                      gyro_bias_instability_tau_s=(600.0,) * 3, gyro_bias_instability_states=True)
     cfg = NavConfig(init_llh=(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0])), init_rpy=tuple(initial_rpy(tr)),
-                    ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot), store_prior=True)
+                    ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot, **bi), store_prior=True)
     a = navigate(rec, aids, None, cfg)
     b = navigate(rec, aids, None, dataclasses.replace(cfg, engine="filterpy"))
     assert a.sigma.shape[1] == states

@@ -121,6 +121,8 @@ def test_filter_values_follow_the_datasheet_and_the_model():
     v, why = filter_values(spec, None, rec.temp_c, rec.t_s)
     assert v["gyro_bias_sigma"] == pytest.approx(math.hypot(0.01, 1e-4), rel=1e-9)
     assert math.isinf(v["gyro_bias_tau_s"]) and v["gyro_temp_coeff"] == "0.08,0.08,0.08"
+    # the datasheet's instability beside the constant, as three Gauss–Markov states of its own
+    assert v["gyro_bias_instability"] == 0.005 and v["gyro_bias_instability_model"] == "states"
     assert v["temp_coeff_tau_s"] == pytest.approx(2 * 1200.0 * (1 - math.exp(-6)) ** 2 / (1 - math.exp(-12)),
                                                   rel=0.02)
     # with a model: √2 × turn-on (the model's level is the bench run's with the earth rate as reference) and its
@@ -129,7 +131,9 @@ def test_filter_values_follow_the_datasheet_and_the_model():
     v, why = filter_values(spec, m, rec.temp_c, rec.t_s)
     misfit = np.sqrt(np.maximum(np.square(m.residual_["cv_rms_dph"]) - 0.005**2, 0.0))
     assert v["gyro_bias_sigma"] == pytest.approx(math.hypot(math.sqrt(2) * 0.01, misfit.max(), 1e-4), rel=1e-9)
-    assert math.isinf(v["gyro_bias_tau_s"]) and v["gyro_bias_instability"] == 0.005
+    # and the instability × √2: the model's shape carries the calibration run's realisation, the run has its own
+    assert math.isinf(v["gyro_bias_tau_s"]) and v["gyro_bias_instability"] == pytest.approx(0.005 * math.sqrt(2))
+    assert v["gyro_bias_instability_model"] == "states"
     assert v["gyro_temp_coeff_extrapolated"] == "0.08,0.08,0.08"
     # a record starting 5 °C above the calibration ambient: the curve slope × 5 °C joins the misfit
     hot = _record(lambda T: 0.02 * (T - 20) ** 1.5, T0=25.0)

@@ -130,9 +130,12 @@ def test_an_inconsistent_field_run_is_refused():
         field_samples(navigate(record, aids, models["rbf"], NavConfig(**{**cfg.__dict__, "smooth": False})))
 
 
-def test_smoother_is_consistent_and_tighter_than_the_filter():
-    """NEES of the smoothed bias block over seeds inside its band; σ and errors below the forward filter's."""
-    scn = _scn("land_vehicle_gnss.toml", "run.duration_s=900.0")
+@pytest.mark.parametrize("tuning", ["scenario", "specification"])
+def test_smoother_is_consistent_and_tighter_than_the_filter(tuning):
+    """NEES of the smoothed bias block over seeds inside its band; σ and errors below the forward filter's — also
+    with the specification's tuning, whose instability is three states of its own (18: the smoothed bias is the
+    sum of both parts, its covariance with the cross terms)."""
+    scn = _scn("land_vehicle_gnss.toml", "run.duration_s=900.0", f"ekf.tuning={tuning}")
     spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
     models, _ = sc.calibrate(scn)
     runs = 20
@@ -140,8 +143,9 @@ def test_smoother_is_consistent_and_tighter_than_the_filter():
     for seed in range(runs):
         traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 500 + seed)
         cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, residual_fraction=sc.residual_fraction(scn),
-                                smooth=True)
+                                record=record, smooth=True)
         nav = navigate(record, aids, models["rbf"], cfg)
+        assert ("gyro_bias_gm_x" in nav.state_names) == (tuning == "specification")
         j = judge(nav, traj, truth)
         e = nav.smoothed["gyro_bias"] - j.gyro_bias_true
         P = nav.smoothed["P_gyro_bias"]
