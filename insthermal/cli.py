@@ -573,9 +573,41 @@ def _interrupted(e):
 
 
 class _Terminated(BaseException):
-    """SIGTERM, handled as Ctrl-C is. Not a KeyboardInterrupt: once one has passed through an interpreter-level
-    evaluation that a library runs (numba's loading of cached code), CPython ends the process through SIGINT (-2)
-    even after insthermal has handled it and returned 130."""
+    """SIGINT or SIGTERM during a run. Not a KeyboardInterrupt: once one has passed through an interpreter-level
+    evaluation that a library runs (numba's loading of cached code, a module imported mid-run), CPython ends the
+    process through SIGINT (-2) even after insthermal has handled it and returned 130."""
+
+
+_PENDING = []  # an interrupt that arrived while compiled code was loading, delivered once it has loaded
+_RETRY_S = 0.01
+
+
+def _in_numba(frame):
+    """Whether the interrupted Python code is numba's own (a dispatcher loading cached machine code)."""
+    while frame is not None:
+        if str(frame.f_globals.get("__name__", "")).startswith("numba"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_interrupt(signum, frame):
+    """SIGINT and SIGTERM (kill, a batch system's time limit) end the run, staged outputs removed. Not inside numba:
+    an exception raised while a dispatcher loads its cached code leaves it half-initialised (a crash, SIGSEGV, or an
+    exit through SIGINT after insthermal had reported the interrupt); there the interrupt is kept and retried every
+    10 ms (SIGALRM) until the loading is done — for every compiled entry point, not only the epoch loop."""
+    import signal
+
+    if signum == getattr(signal, "SIGALRM", None):
+        if not _PENDING:
+            return
+        signum = _PENDING[-1]
+    if hasattr(signal, "setitimer") and _in_numba(frame):
+        _PENDING.append(signum)
+        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
+        return
+    _PENDING.clear()
+    raise _Terminated
 
 
 def main(argv=None):
@@ -589,14 +621,12 @@ def main(argv=None):
             "scenarios": _cmd_scenarios, "imus": _cmd_imus}
     import signal
 
-    def _terminate(signum, frame):
-        # SIGTERM (kill, a batch system's time limit) is an interrupt like Ctrl-C: staged outputs are removed
-        raise _Terminated
-
     try:
-        old_term = signal.signal(signal.SIGTERM, _terminate)
+        old = {sig: signal.signal(sig, _on_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+        if hasattr(signal, "setitimer"):
+            old[signal.SIGALRM] = signal.signal(signal.SIGALRM, _on_interrupt)
     except ValueError:  # not the main thread (an embedding application): leave its handlers alone
-        old_term = None
+        old = {}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)
@@ -604,6 +634,9 @@ def main(argv=None):
             _missing_inputs(a)
             return cmds[a.cmd](a)
     except (ValueError, OSError, RuntimeError) as e:
+        if _interrupted(e):  # a library's own error on the way out of an interrupt (matplotlib: "Invalid bounding box")
+            print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+            return 130
         print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, _Terminated):
@@ -621,8 +654,11 @@ def main(argv=None):
               "line", file=sys.stderr)
         return 1
     finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
+        if hasattr(signal, "setitimer") and old:
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
+        for sig, h in old.items():
+            signal.signal(sig, h)
+        _PENDING.clear()
 
 
 if __name__ == "__main__":  # pragma: no cover

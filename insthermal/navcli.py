@@ -106,9 +106,8 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--gyro-bias-instability-tau-s", type=float, default=None,
                     help="filter: its correlation time, s (300)")
     nv.add_argument("--gyro-bias-instability-model", choices=("states", "attitude-noise"), default=None,
-                    help="filter: how the instability is carried: three Gauss–Markov states of its own (the "
-                         "default with --imu: the datasheet's bias exactly), or attitude noise 2σ²τ (the default "
-                         "without)")
+                    help="filter: how the instability is carried: three Gauss–Markov states of its own (with "
+                         "--imu: the datasheet's bias exactly), or attitude noise 2σ²τ (without --imu)")
     nv.add_argument("--accel-bias-sigma", type=float, default=None, help="filter: accelerometer bias σ, µg (25)")
     nv.add_argument("--scale-factor-states", action="store_true",
                     help="filter: estimate the three gyro scale factors (observable while the body turns)")

@@ -213,11 +213,13 @@ def test_class8_a_large_model_predicts_in_chunks_what_it_predicts_in_one_piece(n
     np.testing.assert_allclose(net.predict(x), one, rtol=1e-12, atol=1e-12)
 
 
-@settings(max_examples=6, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
-@given(delay_s=st.floats(min_value=0.0, max_value=5.0), rerun=st.booleans())
-def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_factory, delay_s, rerun):
-    """SIGTERM at any moment of a run: it ends 0 with every output, or 130 (or killed before it started) with the
-    OUTDIR as it was before (none on a first run) and no staging left anywhere."""
+@settings(max_examples=8, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
+@given(delay_s=st.floats(min_value=0.0, max_value=5.0), rerun=st.booleans(),
+       sig=st.sampled_from(["SIGTERM", "SIGINT"]), engine=st.sampled_from(["compiled", "filterpy"]))
+def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_factory, delay_s, rerun, sig, engine):
+    """SIGTERM or SIGINT at any moment of a run, whichever engine (filterpy's epochs run in Python, calling compiled
+    kernels whose cached code loads at their first call): it ends 0 with every output, or 130 (or killed before it
+    started) with the OUTDIR as it was before (none on a first run) and no staging left anywhere."""
     import os
     import signal
     import subprocess
@@ -227,7 +229,9 @@ def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_fac
     d = tmp_path_factory.mktemp("k")
     rec = static_nav_csv(d / "imu.csv", n=36000, rate_hz=100.0)
     out = d / "out"
-    args = ["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "20", "-o", str(out)]
+    args = ["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "20", "-o", str(out),
+            "--engine", engine]
+    signum = getattr(signal, sig)
     before = None
     if rerun:
         assert main(args) == 0
@@ -235,10 +239,10 @@ def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_fac
     p = subprocess.Popen([sys.executable, "-m", "insthermal.cli", *args], stderr=subprocess.PIPE,
                          stdout=subprocess.DEVNULL)
     time.sleep(delay_s)
-    p.send_signal(signal.SIGTERM)
+    p.send_signal(signum)
     rc = p.wait(timeout=120)
-    # 130: interrupted; -SIGTERM: killed while the interpreter was starting or after insthermal had returned
-    assert rc in (0, 130, -signal.SIGTERM), p.stderr.read().decode()[-500:]
+    # 130: interrupted; -signum: killed while the interpreter was starting or after insthermal had returned
+    assert rc in (0, 130, -signum), p.stderr.read().decode()[-500:]
     names = {x.name for x in d.iterdir()} | ({x.name for x in out.iterdir()} if out.exists() else set())
     assert not [x for x in names if ".part" in x or "insthermal-stage" in x or x.startswith(".out.")], names
     now = {x.name: x.read_bytes() for x in out.iterdir()} if out.exists() else None
