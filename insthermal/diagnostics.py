@@ -62,6 +62,8 @@ def _bias_departure(sol, ekf, c, q_open, p0_extra, info, name):
     tau = np.asarray(c.gyro_bias_tau_s, dtype=float)
     var_g = sg**2 + (0.0 if p0_extra is None else p0_extra) + np.where(np.isinf(tau), np.asarray(c.gyro_bias_rw) *
                                                                        t[:, None], 0.0) + q_open[:, :3]
+    if ekf.i_instability >= 0:
+        var_g = var_g + np.asarray(c.gyro_bias_instability, dtype=float) ** 2  # the Gauss–Markov part's own σ
     ra = ekf.accel_bias_rw_psd
     var_a = np.asarray(c.accel_bias_sigma, dtype=float) ** 2 + ra * t[:, None] + q_open[:, 3:]
     resid = sol.gyro_bias - sol.gyro_bias_thermal

@@ -91,6 +91,13 @@ class EKFConfig:
         datasheet's turn-on bias and in-run instability describe. The attitude-noise bound over-covers the
         integral at short lags and cannot say that the instantaneous bias is correlated with what the filter has
         seen; the states carry both, and the reported bias (its estimate and covariance) is the sum.
+    accel_temp_coeff_sigma : array_like (3,), optional
+        Carry the accelerometer bias temperature coefficients κ as three states (random constants with this prior
+        σ, m/s²/°C; a datasheet's bias temperature sensitivity) after all others: the accelerometer bias is
+        b_a + κ·ΔT with ΔT the temperature less the run's start (:meth:`ResidualBiasEKF.propagate`'s
+        ``temp_offset_c``). A random walk covering the same drift lets a static filter explain a drift that follows
+        the temperature as tilt; the coefficient is what the datasheet describes and is separable from the tilt
+        wherever the temperature moves.
     misalignment_states : bool
         Add six gyro misalignment / non-orthogonality states (the off-diagonal of M in δω = M·ω, random
         constants, rad): what turns a vehicle's tilt in its turns. Observable only while the body rotates.
@@ -115,6 +122,7 @@ class EKFConfig:
     misalignment_states: bool = False
     gyro_misalignment_sigma: float = 1e-4
     gyro_bias_instability_states: bool = False
+    accel_temp_coeff_sigma: tuple | None = None
 
     def __post_init__(self):
         # upper bounds far beyond any unit (a consumer MEMS: ARW 9e-5 rad/√s, bias 0.2 rad/s): above them the
@@ -135,6 +143,12 @@ class EKFConfig:
             if np.any(v > top):
                 raise ValueError(f"`{k}` = {getattr(self, k)!r} is beyond any unit (at most {top:g} in SI); check "
                                  "its unit")
+        if self.accel_temp_coeff_sigma is not None:
+            v = np.asarray(self.accel_temp_coeff_sigma, dtype=float)
+            # a prior σ of zero would make the covariance singular; above 1 m/s²/°C it is a unit mistake
+            if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > 1.0):
+                raise ValueError(f"`accel_temp_coeff_sigma` must be 3 positive numbers ≤ 1 m/s²/°C, got "
+                                 f"{self.accel_temp_coeff_sigma!r}")
         tau_bi = np.asarray(self.gyro_bias_instability_tau_s, dtype=float)
         if tau_bi.shape != (3,) or np.any(~(tau_bi > 0)) or not np.all(np.isfinite(tau_bi)):
             raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 positive finite numbers, got "
@@ -209,7 +223,7 @@ def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
 
 
 @njit(cache=True)
-def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
+def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0.0):
     """Continuous error-state matrix F (n×n, 15–24 states) of the local-navigation-frame INS error equations.
 
     Groves eq. 14.63–14.71 with the terms that matter for a land or marine INS: attitude
@@ -218,8 +232,10 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
     specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
     With ``sf`` the gyro scale-factor errors (states 15–17) drive the attitude error through C_nb·diag(ω_ib_b);
     with ``ima`` ≥ 0 the six off-diagonal misalignments m (states ima…ima+5; δω_r = m_rc·ω_c) through
-    C_nb[:, r]·ω_c. A ``gm_rate`` of six entries carries a second gyro-bias part as the last three states
+    C_nb[:, r]·ω_c. A ``gm_rate`` of six entries carries a second gyro-bias part as three states after those
     (the Gauss–Markov instability, −1/τ on their diagonal from ``gm_rate[3:]``), driving the attitude like the first.
+    With ``iat`` ≥ 0 the accelerometer bias temperature coefficients κ (states iat…iat+2, random constants) drive the
+    velocity error through C_nb·κ·ΔT, ΔT = ``dT`` the epoch's temperature less the run's start, °C.
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
@@ -231,6 +247,8 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
     F[3:6, 3:6] = -skew_1(w_cor)
     F[3:6, 6:9] = -skew_1(f_n)
     F[3:6, 12:15] = C_nb
+    if iat >= 0:
+        F[3:6, iat:iat + 3] = C_nb * dT
     F[5, 2] = 2.0 * earth.gravity(lat, h) / math.sqrt(rn * re)  # vertical channel: g grows going down
     F[6:9, 6:9] = -skew_1(w_in)
     # −δω_en from the velocity error, −δω_ie from the latitude error
@@ -243,7 +261,7 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
     if gm_rate.shape[0] == 6:
-        ib = n - 3
+        ib = (iat if iat >= 0 else n) - 3  # the instability states come just before the accelerometer coefficients
         F[6:9, ib:ib + 3] = C_nb
         for i in range(3):
             F[ib + i, ib + i] = gm_rate[3 + i]
@@ -260,7 +278,7 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima):
 
 
 @njit(cache=True)
-def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima):
+def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, dT=0.0):
     """Φ and Q_d over an interval, accumulated over S sub-intervals.
 
     C_nb (S, 3, 3), f_n (S, 3) and omega_b (S, 3) are the means over each sub-interval of
@@ -275,7 +293,7 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima):
     Phi = np.eye(n)
     Qd = np.zeros((n, n))
     for s in range(S):
-        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima) * ds
+        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima, iat, dT) * ds
         Pi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
         Qi = (Pi * qc) @ Pi.T
         for i in range(n):
@@ -346,13 +364,17 @@ class ResidualBiasEKF:
         states_bi = c.gyro_bias_instability is not None and bool(c.gyro_bias_instability_states)
         self.i_instability = self.DIM if states_bi else -1
         self.DIM += 3 * states_bi
+        states_at = c.accel_temp_coeff_sigma is not None
+        self.i_accel_tc = self.DIM if states_at else -1
+        self.DIM += 3 * states_at
         self.rotates = self.has_scale_factor or bool(c.misalignment_states)
         self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
         self.kf.x = np.zeros((self.DIM, 1))
         p0 = np.r_[np.full(3, c.pos_sigma_m), np.full(3, c.vel_sigma_mps), c.att_sigma_rad, c.gyro_bias_sigma,
                    c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma),
                    np.full(6 if c.misalignment_states else 0, c.gyro_misalignment_sigma),
-                   np.asarray(c.gyro_bias_instability, dtype=float) if states_bi else np.zeros(0)]
+                   np.asarray(c.gyro_bias_instability, dtype=float) if states_bi else np.zeros(0),
+                   np.asarray(c.accel_temp_coeff_sigma, dtype=float) if states_at else np.zeros(0)]
         self.kf.P = np.diag(p0**2)
         self.gyro_sf_ = np.zeros(3)
         self.gyro_misalignment_ = np.zeros(6)
@@ -396,7 +418,9 @@ class ResidualBiasEKF:
                                    qa, np.full(3 if c.scale_factor_states else 0,
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0),
                                    np.full(6 if c.misalignment_states else 0,
-                                           (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0), q_bi])
+                                           (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0), q_bi,
+                                   np.zeros(3 if states_at else 0)])
+        self.accel_tc_ = np.zeros(3)  # the accumulated coefficient estimate, m/s²/°C (zeros without the states)
 
     @property
     def gyro_bias_(self):
@@ -404,6 +428,19 @@ class ResidualBiasEKF:
         of the constant and the Gauss–Markov part."""
         g = self._gb
         return g if g.shape[0] == 3 else g[:3] + g[3:]
+
+    def accel_bias_at(self, temp_offset_c):
+        """The accelerometer bias estimate at a temperature offset ΔT (°C from the run's start): b̂_a + κ̂·ΔT, m/s²."""
+        return self.accel_bias_ if self.i_accel_tc < 0 else self.accel_bias_ + self.accel_tc_ * temp_offset_c
+
+    def accel_bias_var(self, P, temp_offset_c):
+        """Its variance per axis from P (n, n), shape (3,): with the coefficient states
+        var b_a + ΔT²·var κ + 2ΔT·cov(b_a, κ)."""
+        d = np.diagonal(P)[12:15]
+        i = self.i_accel_tc
+        if i < 0:
+            return d
+        return d + temp_offset_c**2 * np.diagonal(P)[i:i + 3] + 2 * temp_offset_c * np.diagonal(P[12:15, i:i + 3])
 
     def bias_cov(self, P):
         """The covariance of the reported gyro bias from the filter's P (n, n): the bias block, plus the instability
@@ -423,7 +460,7 @@ class ResidualBiasEKF:
         return np.sqrt(np.diag(self.kf.P))
 
     def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None,
-                  extra_accel_bias_psd=None, extra_attitude_psd=None):
+                  extra_accel_bias_psd=None, extra_attitude_psd=None, temp_offset_c=0.0):
         """Predict over one aiding interval.
 
         Parameters
@@ -448,6 +485,9 @@ class ResidualBiasEKF:
         extra_attitude_psd : float, optional
             Additional attitude white-noise PSD (rad²/s), e.g. unmodelled scale factor and
             misalignment during rotations.
+        temp_offset_c : float
+            The interval's temperature less the run's start, °C (with accelerometer temperature-coefficient
+            states: what they multiply).
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
@@ -470,7 +510,7 @@ class ResidualBiasEKF:
             raise ValueError(f"`C_nb`, `f_n` and `omega_ib_b` must describe the same number of sub-intervals, got "
                              f"{C.shape[0]}, {f.shape[0]} and {w.shape[0]}")
         Phi, Qd = _phi_qd(C, f, float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
-                          float(dt), self.has_scale_factor, self.i_misalignment)
+                          float(dt), self.has_scale_factor, self.i_misalignment, self.i_accel_tc, float(temp_offset_c))
         self.kf.F = Phi
         self.kf.Q = Qd
         if self.engine == "compiled":
@@ -633,6 +673,8 @@ class ResidualBiasEKF:
         _correct_nav(state, x)
         i = self.i_instability
         self._gb = self._gb + (x[9:12] if i < 0 else np.concatenate([x[9:12], x[i:i + 3]]))
+        if self.i_accel_tc >= 0:
+            self.accel_tc_ = self.accel_tc_ + x[self.i_accel_tc:self.i_accel_tc + 3]
         self.accel_bias_ = self.accel_bias_ + x[12:15]
         if self.has_scale_factor:
             self.gyro_sf_ = self.gyro_sf_ + x[15:18]

@@ -89,10 +89,12 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                codes, idx, t_meas, val, sig,
                post, sigo, P_att, P_bg, b_est, a_est, sf_est, ma_est, nis, nis_dof, q_open, q_acc,
                inn_o, nis_o, skip_o, epoch_o, dof_o, store_prior, prior_state, prior_P, prior_b,
-               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums):
+               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc):
     """The filter over epochs ``e0 … e0 + E − 1`` (rows ``j0[i] … j1[i]`` of the block's increments).
 
-    ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma`` and ``q_acc`` are updated in place; the
+    ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma``, ``atc`` (the accelerometer temperature
+    coefficients, states at ``iat`` ≥ 0, multiplying ``dT_ep``: the epoch's temperature less the run's start) and
+    ``q_acc`` are updated in place; the
     per-epoch outputs are written at ``e0 + i``, the update logs at each measurement's global index. Returns
     ``(x, P, last Φ, last Q_d, elapsed s)``.
     """
@@ -105,16 +107,20 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     C3 = np.empty((1, 3, 3))
     f1 = np.empty((1, 3))
     w1 = np.zeros((1, 3))
-    # with instability states gb holds the constant part, then the Gauss–Markov part (the last three states)
+    # with instability states gb holds the constant part, then the Gauss–Markov part (three states before the
+    # accelerometer coefficients, or the last three)
     two = gb.shape[0] == 6
-    ib = n - 3 if two else -1
+    ib = (iat if iat >= 0 else n) - 3 if two else -1
     gt = np.empty(3)
+    abe = np.empty(3)
     for i in range(E):
         k = e0 + i
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
         _total(gb, gt)
-        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, ab, sf, ma, has_sf, ima, rotates)
+        for c in range(3):
+            abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
+        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, abe, sf, ma, has_sf, ima, rotates)
         b_est[k, :] = f_mean[k] + gt
         sums[:] = 0.0
         _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums)
@@ -141,7 +147,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 for r in range(cnt):
                     acc += d[r, c]
                 w1[0, c] = acc / T
-        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima)
+        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima, iat, dT_ep[k])
         x, P = _kf_predict(Phi, P, Qd, x)
         for c in range(gb.shape[0]):
             gb[c] = gb[c] * math.exp(gm_rate[c] * T)
@@ -187,6 +193,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 ab[c] += x[12 + c]
                 if two:
                     gb[3 + c] += x[ib + c]
+                if iat >= 0:
+                    atc[c] += x[iat + c]
             if has_sf:
                 for c in range(3):
                     sf[c] += x[15 + c]
@@ -197,7 +205,14 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
         if smooth:
             _total(gb, gt)
             B_o[k, :] = gt
-        _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib)
+        for c in range(3):
+            abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
+        _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib)
+        if iat >= 0:
+            # the accelerometer bias at this temperature: b_a + κ·ΔT
+            for c in range(3):
+                sigo[k, 12 + c] = math.sqrt(P[12 + c, 12 + c] + dT_ep[k] ** 2 * P[iat + c, iat + c]
+                                            + 2 * dT_ep[k] * P[12 + c, iat + c])
     return x, P, Phi, Qd, elapsed
 
 
@@ -326,6 +341,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
                                                                      one(dim), one(3))
     gb, ab = ekf._gb.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
+    atc = ekf.accel_tc_.copy()
     with _uninterrupted():
         x, P, Phi, Qd, elapsed = run_epochs(
             s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
@@ -335,9 +351,10 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
             ekf.rotates, fast["codes"], fast["idx"], fast["t"], fast["val"], fast["sig"], st.post, st.sig, st.P_att,
             st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
             st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
-            bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0])
+            bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0], st.dT,
+            ekf.i_accel_tc, atc)
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
-    ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_ = gb, ab, sf, ma
+    ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_, ekf.accel_tc_ = gb, ab, sf, ma, atc
     ekf.t_s += elapsed
 
 

@@ -122,6 +122,10 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--accel-bias-instability", type=float, default=None,
                     help="filter: accelerometer bias instability, µg (random walk 2σ²/τ; 5)")
     nv.add_argument("--accel-bias-tau-s", type=float, default=None, help="filter: its correlation time, s (600)")
+    nv.add_argument("--accel-temp-coeff-model", choices=("states", "walk"), default=None,
+                    help="filter: how the accelerometer bias temperature coefficient is used: three coefficient "
+                         "states multiplying the temperature less the run's start (with --imu), or a random walk "
+                         "(k·|dT/dt|)²·τ (without --imu)")
     nv.add_argument("--gyro-temp-coeff", default=None, metavar="K[,K,K]",
                     help="filter: gyro bias temperature coefficient the filter must track, deg/h/°C (with a "
                          "model: what the model leaves); needs temperature_c")

@@ -206,7 +206,12 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     if cfg.smooth and use_filter:
         _smooth(sol, record, th, ep, ekf, st)
     if use_filter:
-        _diagnose(sol, ekf, ekf_cfg, st.q_open, p0_extra, cfg, info)
+        q_open = st.q_open
+        if ekf.i_accel_tc >= 0:
+            # what the coefficient's prior lets the accelerometer bias move by at each epoch's temperature: (σ_κ·ΔT)²
+            q_open = q_open.copy()
+            q_open[:, 3:] += (st.dT[:, None] * np.asarray(ekf_cfg.accel_temp_coeff_sigma, dtype=float)) ** 2
+        _diagnose(sol, ekf, ekf_cfg, q_open, p0_extra, cfg, info)
     return sol
 
 
@@ -339,7 +344,8 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
         info["state_names"] = _STATE_NAMES[:15 + 3 * ekf.has_scale_factor] + (
             ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
             if ekf.i_misalignment >= 0 else ()) + (
-            ("gyro_bias_gm_x", "gyro_bias_gm_y", "gyro_bias_gm_z") if ekf.i_instability >= 0 else ())
+            ("gyro_bias_gm_x", "gyro_bias_gm_y", "gyro_bias_gm_z") if ekf.i_instability >= 0 else ()) + (
+            ("accel_tc_x", "accel_tc_y", "accel_tc_z") if ekf.i_accel_tc >= 0 else ())
     return s, ekf, ekf_cfg, p0_extra
 
 
@@ -379,6 +385,14 @@ class _Store:
                               "not used (aiding faster than the IMU?)", NavigationWarning, stacklevel=4)
         self.spill = None
         self.n_extrap = 0
+        # per epoch, the temperature less the run's start (what accelerometer temperature-coefficient states multiply)
+        self.dT = np.zeros(K)
+        if ekf is not None and ekf.i_accel_tc >= 0:
+            if record.temp_c is None:
+                raise ValueError(f"{record.name}: accelerometer temperature-coefficient states need a temperature_c "
+                                 "column")
+            T_ep = _epoch_means(record.temp_c[ep.starts[0]:ep.ends[-1], None].astype(float), ep.ends - ep.starts)[:, 0]
+            self.dT = T_ep - T_ep[0]
         if cfg.smooth and ekf is not None:
             need = 3 * K * dim * dim * 8
             if need > cfg.smoother_memory_gb * 1e9:
@@ -459,7 +473,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     d = dth - ekf.gyro_bias_ * step
     if ekf.rotates:
         d = ekf.compensate_increments(d)  # (ω̃ − b̂)/(1 + ŝ + M̂) to first order
-    v = dvb - ekf.accel_bias_ * step
+    v = dvb - ekf.accel_bias_at(st.dT[k]) * step
     fk = f_rows.mean(axis=0) if f_rows is not None else np.zeros(3)
     st.f_mean[k] = fk
     st.b_est[k] = fk + ekf.gyro_bias_
@@ -491,7 +505,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
             / (cnts[:, None] * dt)
     ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
                   s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a,
-                  extra_attitude_psd=extra_att)
+                  extra_attitude_psd=extra_att, temp_offset_c=st.dT[k])
     if cfg.smooth:
         st.Phi[k] = ekf.kf.F
         st.Pp[k] = ekf.P
@@ -508,7 +522,9 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     np.sqrt(P.diagonal(), out=st.sig[k])
     st.P_att[k] = P[6:9, 6:9]
     st.P_bg[k] = ekf.bias_cov(P)
-    st.a_est[k] = ekf.accel_bias_
+    st.a_est[k] = ekf.accel_bias_at(st.dT[k])
+    if ekf.i_accel_tc >= 0:
+        st.sig[k, 12:15] = np.sqrt(ekf.accel_bias_var(P, st.dT[k]))
     st.sf_est[k] = ekf.gyro_sf_
     if st.ma_est is not None:
         st.ma_est[k] = ekf.gyro_misalignment_

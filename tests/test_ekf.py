@@ -313,6 +313,36 @@ def test_instability_states_carry_the_datasheet_bias_exactly():
     np.testing.assert_allclose(f.gyro_bias_, 1e-7 + 2e-7 * np.exp(-1.0), rtol=1e-12)
 
 
+def test_accelerometer_temperature_coefficient_states_multiply_the_temperature_change():
+    """EKFConfig.accel_temp_coeff_sigma: three coefficient states κ (after the instability states) drive the velocity
+    error through C_nb·κ·ΔT; the reported accelerometer bias is b̂_a + κ̂·ΔT with variance
+    var b + ΔT² var κ + 2ΔT cov(b, κ); the feedback accumulates κ̂."""
+    from insthermal.ekf import _dynamics
+    from insthermal.rotation import euler_to_dcm
+
+    C = euler_to_dcm(np.array([0.1, -0.2, 0.7]))
+    F = _dynamics(C, np.array([0.0, 0.0, -9.8]), 0.7, 0.0, np.zeros(3), np.zeros(6), np.zeros(3), 21, False, -1,
+                  18, 12.5)
+    np.testing.assert_allclose(F[3:6, 18:21], 12.5 * C, rtol=1e-15)
+    np.testing.assert_array_equal(F[3:6, 12:15], C)
+    np.testing.assert_array_equal(F[6:9, 15:18], C)  # the instability states before them drive the attitude
+    f = ResidualBiasEKF(EKFConfig(gyro_bias_instability=(1e-8,) * 3, gyro_bias_instability_states=True,
+                                  gyro_bias_tau_s=(np.inf,) * 3, accel_temp_coeff_sigma=(40 * UG_TO_MPS2,) * 3))
+    assert (f.DIM, f.i_instability, f.i_accel_tc) == (21, 15, 18)
+    np.testing.assert_allclose(np.sqrt(np.diag(f.P)[18:21]), 40 * UG_TO_MPS2, rtol=1e-15)
+    P = f.P.copy()
+    P[12, 18] = P[18, 12] = 1e-9
+    dT = -7.0
+    assert f.accel_bias_var(P, dT)[0] == pytest.approx(P[12, 12] + dT**2 * P[18, 18] + 2 * dT * 1e-9, rel=1e-15)
+    x = np.zeros(21)
+    x[12:15], x[18:21] = 1e-4, 2e-6
+    f.kf.x = x.reshape(-1, 1)
+    f.correct(np.r_[0.7, 0.0, 0.0, np.zeros(3), 1.0, 0.0, 0.0, 0.0, np.zeros(6)])
+    np.testing.assert_allclose(f.accel_bias_at(dT), 1e-4 + 2e-6 * dT, rtol=1e-14)
+    with pytest.raises(ValueError, match="accel_temp_coeff_sigma"):
+        EKFConfig(accel_temp_coeff_sigma=(0.0, 1e-4, 1e-4))
+
+
 def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply():
     """δω_r = m_rc·ω_c: each misalignment state turns ψ at C_nb[:, r]·ω_c; the feedback removes M̂·d from the
     increments; 15 + 3 + 6 = 24 states."""
@@ -335,11 +365,11 @@ def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply()
     np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
 
 
-@pytest.mark.parametrize("states", [15, 18, 24])
+@pytest.mark.parametrize("states", [15, 18, 21, 24])
 def test_the_compiled_twin_is_filterpy(states):
     """The compiled engine runs filterpy's predict and update equations: on the same record (a land vehicle with
-    GNSS position and velocity, 15, 18 (instability states) or 24 states) states and covariances agree to 1e-10
-    relative, NIS to 1e-9."""
+    GNSS position and velocity, 15, 18 (instability states), 21 (and accelerometer temperature coefficients) or 24
+    states) states and covariances agree to 1e-10 relative, NIS to 1e-9."""
 
     from insthermal.navigate import NavConfig, navigate
     from sim.closedloop import initial_rpy, make_aiding, make_imu_record
@@ -350,8 +380,11 @@ def test_the_compiled_twin_is_filterpy(states):
     rec, truth = make_imu_record(tr, ImuErrorModel(get_preset("navigation"), seed=2), sol, sensor_reading(sol), 20)
     aids = make_aiding(tr, truth, "gnss", 0.5, 5, velocity_sigma=0.05)
     rot = states == 24
-    bi = {} if states != 18 else dict(gyro_bias_instability=(0.005 * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
-                                      gyro_bias_instability_tau_s=(600.0,) * 3, gyro_bias_instability_states=True)
+    bi = {} if states not in (18, 21) else dict(
+        gyro_bias_instability=(0.005 * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
+        gyro_bias_instability_tau_s=(600.0,) * 3, gyro_bias_instability_states=True)
+    if states == 21:
+        bi["accel_temp_coeff_sigma"] = (1.5 * UG_TO_MPS2,) * 3
     cfg = NavConfig(init_llh=(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0])), init_rpy=tuple(initial_rpy(tr)),
                     ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot, **bi), store_prior=True)
     a = navigate(rec, aids, None, cfg)

@@ -161,7 +161,9 @@ def test_the_api_and_the_command_line_build_the_same_filter(tmp_path, capsys):
     cfg = nav_config("tactical-fog", rec, overrides={"gyro_arw": 0.1}, init_llh=(math.radians(40), 0.0, 0.0))
     assert cfg.ekf.gyro_arw == pytest.approx(0.1 * math.radians(1) / 60)
     assert cfg.ekf.gyro_bias_sigma[0] == pytest.approx(s["tuning"]["values"]["gyro_bias_sigma"] * DPH_TO_RPS)
-    assert cfg.accel_bias_temp_coeff[0] == pytest.approx(40.0 * 9.80665e-6)
+    # the datasheet's accelerometer temperature coefficient: the prior σ of three coefficient states, not a walk
+    assert cfg.accel_bias_temp_coeff is None and cfg.ekf.accel_temp_coeff_sigma[0] == pytest.approx(40.0 * 9.80665e-6)
+    assert s["tuning"]["values"]["accel_temp_coeff_model"] == "states"
 
 
 def test_unfit_calibration_data_is_refused():
