@@ -91,6 +91,11 @@ class EKFConfig:
         datasheet's turn-on bias and in-run instability describe. The attitude-noise bound over-covers the
         integral at short lags and cannot say that the instantaneous bias is correlated with what the filter has
         seen; the states carry both, and the reported bias (its estimate and covariance) is the sum.
+    gyro_rate_coeff_sigma : array_like (3,), optional
+        Carry the gyro bias coefficients on the temperature rate κ_r (the Shupe-like term a temperature-only model
+        leaves) as three states after all others, random constants with this prior σ (rad/s per °C/s): the gyro bias
+        is then b + κ_r·Ṫ (:meth:`ResidualBiasEKF.propagate`'s ``temp_rate_cps``). A walk driven by abs(T̈) covers
+        each reversal of the ramp anew; the coefficient is learnt at the first and predicts the next.
     accel_temp_coeff_sigma : array_like (3,), optional
         Carry the accelerometer bias temperature coefficients κ as three states (random constants with this prior
         σ, m/s²/°C; a datasheet's bias temperature sensitivity) after all others: the accelerometer bias is
@@ -123,6 +128,7 @@ class EKFConfig:
     gyro_misalignment_sigma: float = 1e-4
     gyro_bias_instability_states: bool = False
     accel_temp_coeff_sigma: tuple | None = None
+    gyro_rate_coeff_sigma: tuple | None = None
 
     def __post_init__(self):
         # upper bounds far beyond any unit (a consumer MEMS: ARW 9e-5 rad/√s, bias 0.2 rad/s): above them the
@@ -143,6 +149,11 @@ class EKFConfig:
             if np.any(v > top):
                 raise ValueError(f"`{k}` = {getattr(self, k)!r} is beyond any unit (at most {top:g} in SI); check "
                                  "its unit")
+        if self.gyro_rate_coeff_sigma is not None:
+            v = np.asarray(self.gyro_rate_coeff_sigma, dtype=float)
+            if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > 100.0):
+                raise ValueError(f"`gyro_rate_coeff_sigma` must be 3 positive numbers ≤ 100 rad/s per °C/s, got "
+                                 f"{self.gyro_rate_coeff_sigma!r}")
         if self.accel_temp_coeff_sigma is not None:
             v = np.asarray(self.accel_temp_coeff_sigma, dtype=float)
             # a prior σ of zero would make the covariance singular; above 1 m/s²/°C it is a unit mistake
@@ -223,7 +234,7 @@ def error_dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n):
 
 
 @njit(cache=True)
-def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0.0):
+def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0.0, ib=-1, irc=-1, rate=0.0):
     """Continuous error-state matrix F (n×n, 15–24 states) of the local-navigation-frame INS error equations.
 
     Groves eq. 14.63–14.71 with the terms that matter for a land or marine INS: attitude
@@ -235,7 +246,9 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     C_nb[:, r]·ω_c. A ``gm_rate`` of six entries carries a second gyro-bias part as three states after those
     (the Gauss–Markov instability, −1/τ on their diagonal from ``gm_rate[3:]``), driving the attitude like the first.
     With ``iat`` ≥ 0 the accelerometer bias temperature coefficients κ (states iat…iat+2, random constants) drive the
-    velocity error through C_nb·κ·ΔT, ΔT = ``dT`` the epoch's temperature less the run's start, °C.
+    velocity error through C_nb·κ·ΔT, ΔT = ``dT`` the epoch's temperature less the run's start, °C. With ``irc`` ≥ 0
+    the gyro bias rate coefficients κ_r (states irc…irc+2) drive the attitude through C_nb·κ_r·Ṫ, Ṫ = ``rate``
+    (°C/s). ``ib``: the instability states' index (default: just before the accelerometer coefficients, or last).
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
@@ -249,6 +262,8 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     F[3:6, 12:15] = C_nb
     if iat >= 0:
         F[3:6, iat:iat + 3] = C_nb * dT
+    if irc >= 0:
+        F[6:9, irc:irc + 3] = C_nb * rate
     F[5, 2] = 2.0 * earth.gravity(lat, h) / math.sqrt(rn * re)  # vertical channel: g grows going down
     F[6:9, 6:9] = -skew_1(w_in)
     # −δω_en from the velocity error, −δω_ie from the latitude error
@@ -261,7 +276,7 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
     if gm_rate.shape[0] == 6:
-        ib = (iat if iat >= 0 else n) - 3  # the instability states come just before the accelerometer coefficients
+        ib = ib if ib >= 0 else (iat if iat >= 0 else n) - 3
         F[6:9, ib:ib + 3] = C_nb
         for i in range(3):
             F[ib + i, ib + i] = gm_rate[3 + i]
@@ -278,7 +293,7 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
 
 
 @njit(cache=True)
-def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, dT=0.0):
+def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, dT=0.0, ib=-1, irc=-1, rate=0.0):
     """Φ and Q_d over an interval, accumulated over S sub-intervals.
 
     C_nb (S, 3, 3), f_n (S, 3) and omega_b (S, 3) are the means over each sub-interval of
@@ -293,7 +308,7 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, d
     Phi = np.eye(n)
     Qd = np.zeros((n, n))
     for s in range(S):
-        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima, iat, dT) * ds
+        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima, iat, dT, ib, irc, rate) * ds
         Pi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
         Qi = (Pi * qc) @ Pi.T
         for i in range(n):
@@ -367,6 +382,9 @@ class ResidualBiasEKF:
         states_at = c.accel_temp_coeff_sigma is not None
         self.i_accel_tc = self.DIM if states_at else -1
         self.DIM += 3 * states_at
+        states_rc = c.gyro_rate_coeff_sigma is not None
+        self.i_rate_coeff = self.DIM if states_rc else -1
+        self.DIM += 3 * states_rc
         self.rotates = self.has_scale_factor or bool(c.misalignment_states)
         self.kf = ExtendedKalmanFilter(dim_x=self.DIM, dim_z=3)
         self.kf.x = np.zeros((self.DIM, 1))
@@ -374,7 +392,8 @@ class ResidualBiasEKF:
                    c.accel_bias_sigma, np.full(3 if c.scale_factor_states else 0, c.gyro_sf_sigma),
                    np.full(6 if c.misalignment_states else 0, c.gyro_misalignment_sigma),
                    np.asarray(c.gyro_bias_instability, dtype=float) if states_bi else np.zeros(0),
-                   np.asarray(c.accel_temp_coeff_sigma, dtype=float) if states_at else np.zeros(0)]
+                   np.asarray(c.accel_temp_coeff_sigma, dtype=float) if states_at else np.zeros(0),
+                   np.asarray(c.gyro_rate_coeff_sigma, dtype=float) if states_rc else np.zeros(0)]
         self.kf.P = np.diag(p0**2)
         self.gyro_sf_ = np.zeros(3)
         self.gyro_misalignment_ = np.zeros(6)
@@ -419,7 +438,8 @@ class ResidualBiasEKF:
                                                            (1e-3 * c.gyro_sf_sigma) ** 2 / 3600.0),
                                    np.full(6 if c.misalignment_states else 0,
                                            (1e-3 * c.gyro_misalignment_sigma) ** 2 / 3600.0), q_bi,
-                                   np.zeros(3 if states_at else 0)])
+                                   np.zeros(3 if states_at else 0), np.zeros(3 if states_rc else 0)])
+        self.gyro_rate_coeff_ = np.zeros(3)  # the accumulated rate coefficient, rad/s per °C/s (zeros without)
         self.accel_tc_ = np.zeros(3)  # the accumulated coefficient estimate, m/s²/°C (zeros without the states)
 
     @property
@@ -442,13 +462,28 @@ class ResidualBiasEKF:
             return d
         return d + temp_offset_c**2 * np.diagonal(P)[i:i + 3] + 2 * temp_offset_c * np.diagonal(P[12:15, i:i + 3])
 
-    def bias_cov(self, P):
+    def gyro_bias_at(self, temp_rate_cps):
+        """The reported gyro bias estimate at a temperature rate (°C/s): b̂ (+ the instability's part) + κ̂_r·Ṫ, rad/s."""
+        b = self.gyro_bias_
+        return b if self.i_rate_coeff < 0 else b + self.gyro_rate_coeff_ * temp_rate_cps
+
+    def bias_cov(self, P, temp_rate_cps=0.0):
         """The covariance of the reported gyro bias from the filter's P (n, n): the bias block, plus the instability
-        (its states' block and the cross terms, or its variance where it is not a state), shape (3, 3)."""
-        i = self.i_instability
-        if i < 0:
+        (its states' block and the cross terms, or its variance where it is not a state) and the rate coefficient's
+        part at ``temp_rate_cps`` (°C/s), shape (3, 3)."""
+        i, r = self.i_instability, self.i_rate_coeff
+        if i < 0 and r < 0:
             return P[9:12, 9:12] + self.bias_instability_cov
-        return P[9:12, 9:12] + P[i:i + 3, i:i + 3] + P[9:12, i:i + 3] + P[i:i + 3, 9:12]
+        if r < 0:
+            return P[9:12, 9:12] + P[i:i + 3, i:i + 3] + P[9:12, i:i + 3] + P[i:i + 3, 9:12]
+        # the reported bias is L·x with L = [I at 9, I at the instability, Ṫ·I at the rate coefficient]
+        L = np.zeros((3, P.shape[0]))
+        L[:, 9:12] = I3
+        if i >= 0:
+            L[:, i:i + 3] = I3
+        L[:, r:r + 3] = temp_rate_cps * I3
+        out = L @ P @ L.T
+        return out if i >= 0 else out + self.bias_instability_cov
 
     @property
     def P(self):
@@ -460,7 +495,7 @@ class ResidualBiasEKF:
         return np.sqrt(np.diag(self.kf.P))
 
     def propagate(self, dt, C_nb, f_n, lat, h, v_n, extra_gyro_bias_psd=None, omega_ib_b=None,
-                  extra_accel_bias_psd=None, extra_attitude_psd=None, temp_offset_c=0.0):
+                  extra_accel_bias_psd=None, extra_attitude_psd=None, temp_offset_c=0.0, temp_rate_cps=0.0):
         """Predict over one aiding interval.
 
         Parameters
@@ -488,6 +523,8 @@ class ResidualBiasEKF:
         temp_offset_c : float
             The interval's temperature less the run's start, °C (with accelerometer temperature-coefficient
             states: what they multiply).
+        temp_rate_cps : float
+            The interval's temperature rate, °C/s (with gyro rate-coefficient states: what they multiply).
         """
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"`dt` must be positive, got {dt!r}")
@@ -510,7 +547,8 @@ class ResidualBiasEKF:
             raise ValueError(f"`C_nb`, `f_n` and `omega_ib_b` must describe the same number of sub-intervals, got "
                              f"{C.shape[0]}, {f.shape[0]} and {w.shape[0]}")
         Phi, Qd = _phi_qd(C, f, float(lat), float(h), np.ascontiguousarray(v_n, dtype=float), self._gm_rate, w, qc,
-                          float(dt), self.has_scale_factor, self.i_misalignment, self.i_accel_tc, float(temp_offset_c))
+                          float(dt), self.has_scale_factor, self.i_misalignment, self.i_accel_tc, float(temp_offset_c),
+                          self.i_instability, self.i_rate_coeff, float(temp_rate_cps))
         self.kf.F = Phi
         self.kf.Q = Qd
         if self.engine == "compiled":
@@ -675,6 +713,8 @@ class ResidualBiasEKF:
         self._gb = self._gb + (x[9:12] if i < 0 else np.concatenate([x[9:12], x[i:i + 3]]))
         if self.i_accel_tc >= 0:
             self.accel_tc_ = self.accel_tc_ + x[self.i_accel_tc:self.i_accel_tc + 3]
+        if self.i_rate_coeff >= 0:
+            self.gyro_rate_coeff_ = self.gyro_rate_coeff_ + x[self.i_rate_coeff:self.i_rate_coeff + 3]
         self.accel_bias_ = self.accel_bias_ + x[12:15]
         if self.has_scale_factor:
             self.gyro_sf_ = self.gyro_sf_ + x[15:18]

@@ -89,12 +89,13 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                codes, idx, t_meas, val, sig,
                post, sigo, P_att, P_bg, b_est, a_est, sf_est, ma_est, nis, nis_dof, q_open, q_acc,
                inn_o, nis_o, skip_o, epoch_o, dof_o, store_prior, prior_state, prior_P, prior_b,
-               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc):
+               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc, ib, irc, rate_ep, grc):
     """The filter over epochs ``e0 … e0 + E − 1`` (rows ``j0[i] … j1[i]`` of the block's increments).
 
     ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma``, ``atc`` (the accelerometer temperature
     coefficients, states at ``iat`` ≥ 0, multiplying ``dT_ep``: the epoch's temperature less the run's start) and
-    ``q_acc`` are updated in place; the
+    ``q_acc`` are updated in place, and ``grc`` (the gyro rate coefficients, states at ``irc`` ≥ 0, multiplying
+    ``rate_ep``: the epoch's temperature rate; the instability states at ``ib`` ≥ 0); the
     per-epoch outputs are written at ``e0 + i``, the update logs at each measurement's global index. Returns
     ``(x, P, last Φ, last Q_d, elapsed s)``.
     """
@@ -110,7 +111,6 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     # with instability states gb holds the constant part, then the Gauss–Markov part (three states before the
     # accelerometer coefficients, or the last three)
     two = gb.shape[0] == 6
-    ib = (iat if iat >= 0 else n) - 3 if two else -1
     gt = np.empty(3)
     abe = np.empty(3)
     for i in range(E):
@@ -118,6 +118,9 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
         _total(gb, gt)
+        if irc >= 0:
+            for c in range(3):
+                gt[c] += grc[c] * rate_ep[k]
         for c in range(3):
             abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
         d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, abe, sf, ma, has_sf, ima, rotates)
@@ -147,7 +150,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 for r in range(cnt):
                     acc += d[r, c]
                 w1[0, c] = acc / T
-        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima, iat, dT_ep[k])
+        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima, iat, dT_ep[k], ib, irc,
+                          rate_ep[k])
         x, P = _kf_predict(Phi, P, Qd, x)
         for c in range(gb.shape[0]):
             gb[c] = gb[c] * math.exp(gm_rate[c] * T)
@@ -195,6 +199,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                     gb[3 + c] += x[ib + c]
                 if iat >= 0:
                     atc[c] += x[iat + c]
+                if irc >= 0:
+                    grc[c] += x[irc + c]
             if has_sf:
                 for c in range(3):
                     sf[c] += x[15 + c]
@@ -204,10 +210,13 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             x = np.zeros(n)
         if smooth:
             _total(gb, gt)
+            if irc >= 0:
+                for c in range(3):
+                    gt[c] += grc[c] * rate_ep[k]
             B_o[k, :] = gt
         for c in range(3):
             abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
-        _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib)
+        _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k])
         if iat >= 0:
             # the accelerometer bias at this temperature: b_a + κ·ΔT
             for c in range(3):
@@ -248,9 +257,10 @@ def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima
 
 
 @njit(cache=True)
-def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib):
+def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate):
     """What the run keeps of epoch k: the state, every σ, the attitude and bias covariance (with instability
-    states at ``ib`` ≥ 0: of the sum of both parts), the estimates."""
+    states at ``ib`` ≥ 0: of the sum of both parts; with rate-coefficient states at ``irc`` ≥ 0, their part at the
+    temperature rate ``rate``), the estimates."""
     post[k, :] = s[:10]
     for c in range(P.shape[0]):
         sigo[k, c] = math.sqrt(P[c, c])
@@ -258,9 +268,14 @@ def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, 
         for c in range(3):
             P_att[k, a, c] = P[6 + a, 6 + c]
             if ib < 0:
-                P_bg[k, a, c] = P[9 + a, 9 + c] + bi_cov[a, c]
+                v = P[9 + a, 9 + c] + bi_cov[a, c]
             else:
-                P_bg[k, a, c] = P[9 + a, 9 + c] + P[ib + a, ib + c] + P[9 + a, ib + c] + P[ib + a, 9 + c]
+                v = P[9 + a, 9 + c] + P[ib + a, ib + c] + P[9 + a, ib + c] + P[ib + a, 9 + c]
+            if irc >= 0:
+                v += rate * (P[9 + a, irc + c] + P[irc + a, 9 + c]) + rate * rate * P[irc + a, irc + c]
+                if ib >= 0:
+                    v += rate * (P[ib + a, irc + c] + P[irc + a, ib + c])
+            P_bg[k, a, c] = v
     a_est[k, :] = ab
     sf_est[k, :] = sf
     if ma_est.shape[0] > 0:
@@ -341,7 +356,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
                                                                      one(dim), one(3))
     gb, ab = ekf._gb.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
-    atc = ekf.accel_tc_.copy()
+    atc, grc = ekf.accel_tc_.copy(), ekf.gyro_rate_coeff_.copy()
     with _uninterrupted():
         x, P, Phi, Qd, elapsed = run_epochs(
             s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
@@ -352,9 +367,10 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
             st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
             st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
             bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0], st.dT,
-            ekf.i_accel_tc, atc)
+            ekf.i_accel_tc, atc, ekf.i_instability, ekf.i_rate_coeff, st.rate, grc)
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
     ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_, ekf.accel_tc_ = gb, ab, sf, ma, atc
+    ekf.gyro_rate_coeff_ = grc
     ekf.t_s += elapsed
 
 

@@ -125,7 +125,11 @@ def add_navigate_parser(sub, add_lab_opts):
     nv.add_argument("--accel-temp-coeff-model", choices=("states", "walk"), default=None,
                     help="filter: how the accelerometer bias temperature coefficient is used: three coefficient "
                          "states multiplying the temperature less the run's start (with --imu), or a random walk "
-                         "(k·|dT/dt|)²·τ (without --imu)")
+                         "(k·abs(dT/dt))²·τ (without --imu)")
+    nv.add_argument("--gyro-rate-coeff-model", choices=("states", "walk"), default=None,
+                    help="filter: how the gyro bias coefficient on the temperature rate is used: three coefficient "
+                         "states multiplying dT/dt (with -m, where the model measured one), or a random walk "
+                         "(k·abs(d²T/dt²))²·τ")
     nv.add_argument("--gyro-temp-coeff", default=None, metavar="K[,K,K]",
                     help="filter: gyro bias temperature coefficient the filter must track, deg/h/°C (with a "
                          "model: what the model leaves); needs temperature_c")

@@ -199,7 +199,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
     s, ekf, ekf_cfg, p0_extra = _initial_state(record, ep, model, th, cfg, use_filter, info)
-    st = _Store(record, ep, ekf, cfg, info)
+    st = _Store(record, ep, ekf, cfg, info, th)
     _run(record, model, th, ep, cfg, s, ekf, st, hold)
     sol = _solution(record, ep, ekf, st, info)
     _check_physical(sol, record.name)
@@ -211,6 +211,9 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
             # what the coefficient's prior lets the accelerometer bias move by at each epoch's temperature: (σ_κ·ΔT)²
             q_open = q_open.copy()
             q_open[:, 3:] += (st.dT[:, None] * np.asarray(ekf_cfg.accel_temp_coeff_sigma, dtype=float)) ** 2
+        if ekf.i_rate_coeff >= 0:
+            q_open = q_open.copy()
+            q_open[:, :3] += (st.rate[:, None] * np.asarray(ekf_cfg.gyro_rate_coeff_sigma, dtype=float)) ** 2
         _diagnose(sol, ekf, ekf_cfg, q_open, p0_extra, cfg, info)
     return sol
 
@@ -242,8 +245,11 @@ def _thermal_input(record, model, cfg, info):
     covering = tc_g is not None or tc_gx is not None or tc_a is not None or kr_g is not None
     if covering and record.temp_c is None:
         raise ValueError(f"{record.name}: temperature coefficients of the biases need a temperature_c column")
+    rc_states = cfg.ekf is not None and getattr(cfg.ekf, "gyro_rate_coeff_sigma", None) is not None
+    if rc_states and record.temp_c is None:
+        raise ValueError(f"{record.name}: gyro rate-coefficient states need a temperature_c column")
     needs_rate = (model is not None and getattr(model, "uses_rate", False) or cfg.gyro_bias_psd is not None
-                  or covering)
+                  or covering or rc_states)
     rate = temperature_rate(t_s, record.temp_c) if needs_rate and record.temp_c is not None else None
     tau_x = cfg.temp_coeff_tau_s
     if rate is not None and model is not None and cfg.gyro_bias_temp_coeff_extrapolated is not None:
@@ -345,7 +351,8 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
             ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
             if ekf.i_misalignment >= 0 else ()) + (
             ("gyro_bias_gm_x", "gyro_bias_gm_y", "gyro_bias_gm_z") if ekf.i_instability >= 0 else ()) + (
-            ("accel_tc_x", "accel_tc_y", "accel_tc_z") if ekf.i_accel_tc >= 0 else ())
+            ("accel_tc_x", "accel_tc_y", "accel_tc_z") if ekf.i_accel_tc >= 0 else ()) + (
+            ("gyro_rate_coeff_x", "gyro_rate_coeff_y", "gyro_rate_coeff_z") if ekf.i_rate_coeff >= 0 else ())
     return s, ekf, ekf_cfg, p0_extra
 
 
@@ -353,7 +360,7 @@ class _Store:
     """What the run writes at every epoch: the navigation state, σ, covariance blocks, estimates, NIS and the update
     logs, and what the smoother needs."""
 
-    def __init__(self, record, ep, ekf, cfg, info):
+    def __init__(self, record, ep, ekf, cfg, info, th=None):
         K = ep.K
         dim = ekf.DIM if ekf is not None else 15
         self.post = np.empty((K, 10))
@@ -393,6 +400,10 @@ class _Store:
                                  "column")
             T_ep = _epoch_means(record.temp_c[ep.starts[0]:ep.ends[-1], None].astype(float), ep.ends - ep.starts)[:, 0]
             self.dT = T_ep - T_ep[0]
+        # and its rate (what gyro rate-coefficient states multiply)
+        self.rate = np.zeros(K)
+        if ekf is not None and ekf.i_rate_coeff >= 0:
+            self.rate = _epoch_means(th.rate[ep.starts[0]:ep.ends[-1], None].astype(float), ep.ends - ep.starts)[:, 0]
         if cfg.smooth and ekf is not None:
             need = 3 * K * dim * dim * 8
             if need > cfg.smoother_memory_gb * 1e9:
@@ -470,13 +481,14 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     dt = record.dt
     cnt = dth.shape[0]
     step = dt if run["uniform"] else dk
-    d = dth - ekf.gyro_bias_ * step
+    b_k = ekf.gyro_bias_at(st.rate[k])
+    d = dth - b_k * step
     if ekf.rotates:
         d = ekf.compensate_increments(d)  # (ω̃ − b̂)/(1 + ŝ + M̂) to first order
     v = dvb - ekf.accel_bias_at(st.dT[k]) * step
     fk = f_rows.mean(axis=0) if f_rows is not None else np.zeros(3)
     st.f_mean[k] = fk
-    st.b_est[k] = fk + ekf.gyro_bias_
+    st.b_est[k] = fk + b_k
     sums, Ssub = run["sums"], run["sums"].shape[0]
     sums[:] = 0.0
     if Ssub == 1 or cnt < Ssub:
@@ -505,7 +517,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
             / (cnts[:, None] * dt)
     ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
                   s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a,
-                  extra_attitude_psd=extra_att, temp_offset_c=st.dT[k])
+                  extra_attitude_psd=extra_att, temp_offset_c=st.dT[k], temp_rate_cps=st.rate[k])
     if cfg.smooth:
         st.Phi[k] = ekf.kf.F
         st.Pp[k] = ekf.P
@@ -516,12 +528,12 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     if had:
         ekf.correct(s)
     if cfg.smooth:
-        st.B[k] = ekf.gyro_bias_
+        st.B[k] = ekf.gyro_bias_at(st.rate[k])
     st.post[k] = s[:10]
     P = ekf.P
     np.sqrt(P.diagonal(), out=st.sig[k])
     st.P_att[k] = P[6:9, 6:9]
-    st.P_bg[k] = ekf.bias_cov(P)
+    st.P_bg[k] = ekf.bias_cov(P, st.rate[k])
     st.a_est[k] = ekf.accel_bias_at(st.dT[k])
     if ekf.i_accel_tc >= 0:
         st.sig[k, 12:15] = np.sqrt(ekf.accel_bias_var(P, st.dT[k]))
@@ -609,7 +621,8 @@ def _solution(record, ep, ekf, st, info):
     sig = st.sig
     if ekf is not None:
         # the instantaneous bias: the states' part and the instability (its states, or what is not a state)
-        sig[:, 9:12] = (np.sqrt(sig[:, 9:12] ** 2 + ekf.bias_instability_var) if ekf.i_instability < 0 else
+        sig[:, 9:12] = (np.sqrt(sig[:, 9:12] ** 2 + ekf.bias_instability_var)
+                        if ekf.i_instability < 0 and ekf.i_rate_coeff < 0 else
                         np.sqrt(np.diagonal(st.P_bg, axis1=1, axis2=2)))
     post = st.post
     return NavSolution(t_s=record.t_s[ep.ends - 1], llh=post[:, 0:3].copy(), v_n=post[:, 3:6].copy(),
@@ -643,8 +656,10 @@ def _smooth(sol, record, th, ep, ekf, st):
         T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ep.ends - ep.starts).T
     try:
         # the smoothed covariance takes the place of the filtered one (read before it is overwritten)
-        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu, second_bias=ekf.i_instability)
-        Pb = np.stack([ekf.bias_cov(p) for p in Ps]) if ekf.i_instability >= 0 else \
+        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu, second_bias=ekf.i_instability,
+                            rate_coeff=ekf.i_rate_coeff, rate=st.rate)
+        Pb = np.stack([ekf.bias_cov(p, r) for p, r in zip(Ps, st.rate, strict=True)]) \
+            if ekf.i_instability >= 0 or ekf.i_rate_coeff >= 0 else \
             Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
         sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
         sd[:, 9:12] = np.sqrt(np.diagonal(Pb, axis1=1, axis2=2))

@@ -35,7 +35,7 @@ class _SmootherSpill:
         self._dir.cleanup()
 
 
-def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1):
+def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1, rate_coeff=-1, rate=None):
     """Rauch–Tung–Striebel pass over a closed-loop error-state filter's stored epochs.
 
     In closed loop the error state is reset after every update: the estimate relative to the corrected
@@ -61,6 +61,10 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1)
     second_bias : int
         Index of a second part of the gyro bias (instability states, fed back by addition too; -1: none): the
         smoothed bias adds its smoothed error.
+    rate_coeff : int
+        Index of gyro rate-coefficient states (-1: none); the smoothed bias adds their smoothed error × ``rate``.
+    rate : ndarray, shape (K,), optional
+        The temperature rate at each epoch, °C/s.
 
     Returns
     -------
@@ -82,4 +86,6 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1)
         nxt = 0.5 * (nxt + nxt.T)
         Ps[k] = nxt
     b = xs[:, 9:12] if second_bias < 0 else xs[:, 9:12] + xs[:, second_bias:second_bias + 3]
+    if rate_coeff >= 0:
+        b = b + np.asarray(rate, dtype=float)[:, None] * xs[:, rate_coeff:rate_coeff + 3]
     return bias_post + b, Ps

@@ -40,7 +40,8 @@ DEFAULTS = {
     # the values navigate uses without --imu (a navigation-grade FOG's; kept as they were)
     "gyro_arw": 0.002, "accel_vrw": 2.5e-5, "gyro_bias_sigma": 0.01, "gyro_bias_tau_s": 3600.0,
     "gyro_bias_instability": None, "gyro_bias_instability_tau_s": 300.0,
-    "gyro_bias_instability_model": "attitude-noise", "accel_temp_coeff_model": "walk", "accel_bias_sigma": 25.0,
+    "gyro_bias_instability_model": "attitude-noise", "accel_temp_coeff_model": "walk",
+    "gyro_rate_coeff_model": "walk", "accel_bias_sigma": 25.0,
     "gyro_sf_sigma": 1000.0, "gyro_misalignment_sigma": 100.0, "accel_bias_instability": 5.0,
     "accel_bias_tau_s": 600.0, "gyro_temp_coeff": None, "gyro_temp_coeff_extrapolated": None,
     "accel_temp_coeff": None, "gyro_rate_coeff": None, "temp_coeff_tau_s": 600.0, "gyro_sf_misalignment": None,
@@ -146,6 +147,9 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
                                              "temperature less the run's start")
         if rate_k is not None:
             v["gyro_rate_coeff"] = _fmt(rate_k)
+            v["gyro_rate_coeff_model"] = "states"
+            why["gyro_rate_coeff_model"] = ("three coefficient states (prior σ the model's held-out bound), "
+                                            "multiplying the temperature rate")
         if t_s is not None and np.asarray(t_s).size > 2:
             from insthermal.navigate import _longest_temperature_run_s
             from insthermal.records import temperature_rate
@@ -250,6 +254,16 @@ def _accel_tc_model(v):
     return m
 
 
+def _rate_coeff_model(v):
+    m = v.get("gyro_rate_coeff_model", "walk")
+    if m not in ("states", "walk"):
+        raise ValueError(f"--gyro-rate-coeff-model must be 'states' or 'walk', got {m!r}")
+    if m == "states" and v.get("gyro_rate_coeff") is None:
+        raise ValueError("--gyro-rate-coeff-model states needs a coefficient (--gyro-rate-coeff, or a model file "
+                         "that measured one) and a temperature_c column")
+    return m
+
+
 def _instability_model(v):
     m = v.get("gyro_bias_instability_model", "attitude-noise")
     if m not in ("states", "attitude-noise"):
@@ -286,7 +300,12 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
         atc = _coeffs(v["accel_temp_coeff"], "--accel-temp-coeff", UG_TO_MPS2)
         # a zero coefficient is no state: the smallest prior a unit can have (1e-3 µg/°C)
         atc = tuple(max(x, 1e-3 * UG_TO_MPS2) for x in atc)
-    return EKFConfig(**bi, accel_temp_coeff_sigma=atc, scale_factor_states=scale_factor_states,
+    rc = None
+    if _rate_coeff_model(v) == "states":
+        rc = tuple(max(x, 1e-6 * DPH_TO_RPS * 60.0)
+                   for x in _coeffs(v["gyro_rate_coeff"], "--gyro-rate-coeff", DPH_TO_RPS * 60.0))
+    return EKFConfig(**bi, accel_temp_coeff_sigma=atc, gyro_rate_coeff_sigma=rc,
+                     scale_factor_states=scale_factor_states,
                      gyro_sf_sigma=v["gyro_sf_sigma"] * 1e-6,
                      misalignment_states=misalignment_states,
                      gyro_misalignment_sigma=v["gyro_misalignment_sigma"] * 1e-6,
@@ -313,7 +332,8 @@ def config_from_values(v, ekf, **nav_kw):
                      # as states the coefficient is estimated, not covered by a walk as well
                      accel_bias_temp_coeff=None if _accel_tc_model(v) == "states" else
                      _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2),
-                     gyro_bias_rate_coeff=_coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
+                     gyro_bias_rate_coeff=None if _rate_coeff_model(v) == "states" else
+                     _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
                      temp_coeff_tau_s=_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
                      gyro_sf_misalignment=None if sfm is None else sfm * 1e-6,
                      rotation_tau_s=_tau_or_auto(v["rotation_tau_s"], "--rotation-tau-s"), **nav_kw)

@@ -343,6 +343,41 @@ def test_accelerometer_temperature_coefficient_states_multiply_the_temperature_c
         EKFConfig(accel_temp_coeff_sigma=(0.0, 1e-4, 1e-4))
 
 
+def test_gyro_rate_coefficient_states_multiply_the_temperature_rate():
+    """EKFConfig.gyro_rate_coeff_sigma: three coefficient states κ_r (last) turn the attitude through C_nb·κ_r·Ṫ; the
+    reported gyro bias is b̂ + ĝ + κ̂_r·Ṫ with covariance L·P·Lᵀ, L = [I, I, Ṫ·I] over the bias, instability and
+    coefficient states; the feedback accumulates κ̂_r."""
+    from insthermal.ekf import _dynamics
+    from insthermal.rotation import euler_to_dcm
+
+    C = euler_to_dcm(np.array([0.1, -0.2, 0.7]))
+    rate = 0.02  # °C/s
+    F = _dynamics(C, np.array([0.0, 0.0, -9.8]), 0.7, 0.0, np.zeros(3), np.zeros(6), np.zeros(3), 24, False, -1,
+                  18, 3.0, 15, 21, rate)
+    np.testing.assert_allclose(F[6:9, 21:24], rate * C, rtol=1e-15)
+    np.testing.assert_allclose(F[3:6, 18:21], 3.0 * C, rtol=1e-15)
+    np.testing.assert_array_equal(F[6:9, 15:18], C)
+    cfg = EKFConfig(gyro_bias_instability=(1e-8,) * 3, gyro_bias_instability_states=True,
+                    gyro_bias_tau_s=(np.inf,) * 3, accel_temp_coeff_sigma=(1e-4,) * 3,
+                    gyro_rate_coeff_sigma=(2e-5,) * 3)
+    f = ResidualBiasEKF(cfg)
+    assert (f.DIM, f.i_instability, f.i_accel_tc, f.i_rate_coeff) == (24, 15, 18, 21)
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((24, 24))
+    P = A @ A.T * 1e-12
+    L = np.zeros((3, 24))
+    L[:, 9:12] = L[:, 15:18] = np.eye(3)
+    L[:, 21:24] = rate * np.eye(3)
+    np.testing.assert_allclose(f.bias_cov(P, rate), L @ P @ L.T, rtol=1e-12)
+    x = np.zeros(24)
+    x[9:12], x[15:18], x[21:24] = 1e-7, 2e-7, 5e-6
+    f.kf.x = x.reshape(-1, 1)
+    f.correct(np.r_[0.7, 0.0, 0.0, np.zeros(3), 1.0, 0.0, 0.0, 0.0, np.zeros(6)])
+    np.testing.assert_allclose(f.gyro_bias_at(rate), 3e-7 + 5e-6 * rate, rtol=1e-14)
+    with pytest.raises(ValueError, match="gyro_rate_coeff_sigma"):
+        EKFConfig(gyro_rate_coeff_sigma=(1e-5, -1.0, 1e-5))
+
+
 def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply():
     """δω_r = m_rc·ω_c: each misalignment state turns ψ at C_nb[:, r]·ω_c; the feedback removes M̂·d from the
     increments; 15 + 3 + 6 = 24 states."""
@@ -365,11 +400,13 @@ def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply()
     np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
 
 
-@pytest.mark.parametrize("states", [15, 18, 21, 24])
-def test_the_compiled_twin_is_filterpy(states):
+@pytest.mark.parametrize("layout", ["15", "18 instability", "21 accel-tc", "24 rate-coeff", "24 rotation"])
+def test_the_compiled_twin_is_filterpy(layout):
     """The compiled engine runs filterpy's predict and update equations: on the same record (a land vehicle with
-    GNSS position and velocity, 15, 18 (instability states), 21 (and accelerometer temperature coefficients) or 24
-    states) states and covariances agree to 1e-10 relative, NIS to 1e-9."""
+    GNSS position and velocity; 15 states, + instability, + accelerometer temperature coefficients, + gyro rate
+    coefficients, or + scale factors and misalignments) states and covariances agree to 1e-10 relative, NIS to
+    1e-9."""
+    states = int(layout.split()[0])
 
     from insthermal.navigate import NavConfig, navigate
     from sim.closedloop import initial_rpy, make_aiding, make_imu_record
@@ -379,12 +416,14 @@ def test_the_compiled_twin_is_filterpy(states):
     sol = simulate_thermal(ThermalProfile("warmup", 20.0), dur + 2)
     rec, truth = make_imu_record(tr, ImuErrorModel(get_preset("navigation"), seed=2), sol, sensor_reading(sol), 20)
     aids = make_aiding(tr, truth, "gnss", 0.5, 5, velocity_sigma=0.05)
-    rot = states == 24
-    bi = {} if states not in (18, 21) else dict(
+    rot = layout == "24 rotation"
+    bi = {} if states == 15 or rot else dict(
         gyro_bias_instability=(0.005 * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
         gyro_bias_instability_tau_s=(600.0,) * 3, gyro_bias_instability_states=True)
-    if states == 21:
+    if states >= 21 and not rot:
         bi["accel_temp_coeff_sigma"] = (1.5 * UG_TO_MPS2,) * 3
+    if layout == "24 rate-coeff":
+        bi["gyro_rate_coeff_sigma"] = (0.1 * DPH_TO_RPS * 60.0,) * 3  # 0.1 °/h per °C/min
     cfg = NavConfig(init_llh=(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0])), init_rpy=tuple(initial_rpy(tr)),
                     ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot, **bi), store_prior=True)
     a = navigate(rec, aids, None, cfg)

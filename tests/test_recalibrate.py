@@ -304,7 +304,11 @@ def test_a_run_starting_outside_the_calibrated_range_starts_with_that_residual()
 
 def test_a_long_run_smooths_through_temporary_files(tmp_path, monkeypatch):
     """Above ``smoother_memory_gb`` the smoother's stored matrices go to memory-mapped temporary files (ten hours
-    of 10 Hz fixes with 24 states would need 5 GB of memory): the same numbers, and the files are gone after."""
+    of 10 Hz fixes with 24 states would need 5 GB of memory): the same numbers, and the files are gone after.
+
+    A spilled store runs the epochs in Python; the in-memory run is put on the same path (a callable residual PSD,
+    here zero), so that the comparison is of the store alone — the compiled epoch loop agrees with the Python epochs
+    to rounding (1 ulp from a few hundred epochs on), which the twin test bounds."""
     import dataclasses
     import os
     import tempfile
@@ -313,7 +317,8 @@ def test_a_long_run_smooths_through_temporary_files(tmp_path, monkeypatch):
     spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
     m = sc.calibrate(scn)[0]["rbf"]
     traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 9)
-    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init, smooth=True)
+    cfg = dataclasses.replace(sc.variant_config(scn, spec, "rbf+ekf", m, init, smooth=True),
+                              gyro_bias_psd=lambda t, rate, extrapolated: np.zeros(3))
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr(tempfile, "tempdir", None)
     ram = navigate(record, aids, m, cfg)
