@@ -68,10 +68,23 @@ def main():
             t0 = time.perf_counter()
             navigate(rec, aids, None, cfg)
             best.append(time.perf_counter() - t0)
+        # the same job tuned as `navigate --imu navigation-fog` is: the instability and the accelerometer temperature
+        # coefficients as states of their own (21)
+        from insthermal.tuning import nav_config
+
+        scfg = nav_config("navigation-fog", rec, init_llh=cfg.init_llh, init_rpy=cfg.init_rpy)
+        navigate(rec, aids, None, scfg)
+        best_s = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            sol = navigate(rec, aids, None, scfg)
+            best_s.append(time.perf_counter() - t0)
     nav = min(best)
     mech = bare_mechanization_s(traj, rec)
     print(f"navigate, 1 h of 100 Hz IMU, 1 Hz position fixes, 15-state filter, warm: {nav:.3f} s (target ≤ 0.6 s); "
           f"bare mechanization of the same record {mech:.3f} s; navigate/mechanization = {nav / mech:.0f}×")
+    print(f"the same, tuned from --imu navigation-fog ({sol.sigma.shape[1]} states): {min(best_s):.3f} s "
+          f"({min(best_s) / nav:.2f}× the 15-state run)")
 
     with tempfile.TemporaryDirectory() as d:
         p = os.path.join(d, "imu.csv")
