@@ -244,31 +244,29 @@ def _tau_or_auto(text, flag):
     return v
 
 
-def _accel_tc_model(v):
-    m = v.get("accel_temp_coeff_model", "walk")
-    if m not in ("states", "walk"):
-        raise ValueError(f"--accel-temp-coeff-model must be 'states' or 'walk', got {m!r}")
-    if m == "states" and v.get("accel_temp_coeff") is None:
-        raise ValueError("--accel-temp-coeff-model states needs a coefficient (--accel-temp-coeff, or an --imu "
-                         "specification with one) and a temperature_c column")
-    return m
+_MODELS = {
+    # values key: (choices, default, what "states" needs, where it comes from)
+    "gyro_bias_instability_model": (("states", "attitude-noise"), "attitude-noise", "gyro_bias_instability",
+                                    "a bias instability (--gyro-bias-instability, or an --imu specification with one)"),
+    "accel_temp_coeff_model": (("states", "walk"), "walk", "accel_temp_coeff",
+                               "a coefficient (--accel-temp-coeff, or an --imu specification with one) and a "
+                               "temperature_c column"),
+    "gyro_rate_coeff_model": (("states", "walk"), "walk", "gyro_rate_coeff",
+                              "a coefficient (--gyro-rate-coeff, or a model file that measured one) and a "
+                              "temperature_c column"),
+}
 
 
-def _rate_coeff_model(v):
-    m = v.get("gyro_rate_coeff_model", "walk")
-    if m not in ("states", "walk"):
-        raise ValueError(f"--gyro-rate-coeff-model must be 'states' or 'walk', got {m!r}")
-    if m == "states" and v.get("gyro_rate_coeff") is None:
-        raise ValueError("--gyro-rate-coeff-model states needs a coefficient (--gyro-rate-coeff, or a model file "
-                         "that measured one) and a temperature_c column")
-    return m
-
-
-def _instability_model(v):
-    m = v.get("gyro_bias_instability_model", "attitude-noise")
-    if m not in ("states", "attitude-noise"):
-        raise ValueError(f"--gyro-bias-instability-model must be 'states' or 'attitude-noise', got {m!r}")
-    return m
+def _states(v, key):
+    """Whether a term is carried as states (``--…-model states``), checked against what the states need."""
+    choices, default, needs, why = _MODELS[key]
+    m = v.get(key, default)
+    flag = "--" + key.replace("_", "-")
+    if m not in choices:
+        raise ValueError(f"{flag} must be {' or '.join(repr(c) for c in choices)}, got {m!r}")
+    if m == "states" and v.get(needs) is None:
+        raise ValueError(f"{flag} states needs {why}")
+    return m == "states"
 
 
 def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=False, tilt_sigma_deg=0.005,
@@ -287,21 +285,19 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     if ab > 1e6:
         raise ValueError(f"--accel-bias-instability = {ab!r} µg is beyond any unit (at most 1e6 µg); check its unit")
     bi = {}
-    if _instability_model(v) == "states" and v.get("gyro_bias_instability") is None:
-        raise ValueError("--gyro-bias-instability-model states needs a bias instability (--gyro-bias-instability, "
-                         "or an --imu specification with one)")
+    bi_states = _states(v, "gyro_bias_instability_model")
     if v.get("gyro_bias_instability") is not None:
         bi = {"gyro_bias_instability": (_positive(v["gyro_bias_instability"], "--gyro-bias-instability")
                                         * DPH_TO_RPS,) * 3,
               "gyro_bias_instability_tau_s": (v["gyro_bias_instability_tau_s"],) * 3,
-              "gyro_bias_instability_states": _instability_model(v) == "states"}
+              "gyro_bias_instability_states": bi_states}
     atc = None
-    if _accel_tc_model(v) == "states":
+    if _states(v, "accel_temp_coeff_model"):
         atc = _coeffs(v["accel_temp_coeff"], "--accel-temp-coeff", UG_TO_MPS2)
         # a zero coefficient is no state: the smallest prior a unit can have (1e-3 µg/°C)
         atc = tuple(max(x, 1e-3 * UG_TO_MPS2) for x in atc)
     rc = None
-    if _rate_coeff_model(v) == "states":
+    if _states(v, "gyro_rate_coeff_model"):
         rc = tuple(max(x, 1e-6 * DPH_TO_RPS * 60.0)
                    for x in _coeffs(v["gyro_rate_coeff"], "--gyro-rate-coeff", DPH_TO_RPS * 60.0))
     return EKFConfig(**bi, accel_temp_coeff_sigma=atc, gyro_rate_coeff_sigma=rc,
@@ -330,9 +326,9 @@ def config_from_values(v, ekf, **nav_kw):
                      gyro_bias_temp_coeff_extrapolated=_coeffs(v.get("gyro_temp_coeff_extrapolated"),
                                                                "--gyro-temp-coeff-extrapolated", DPH_TO_RPS),
                      # as states the coefficient is estimated, not covered by a walk as well
-                     accel_bias_temp_coeff=None if _accel_tc_model(v) == "states" else
+                     accel_bias_temp_coeff=None if _states(v, "accel_temp_coeff_model") else
                      _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2),
-                     gyro_bias_rate_coeff=None if _rate_coeff_model(v) == "states" else
+                     gyro_bias_rate_coeff=None if _states(v, "gyro_rate_coeff_model") else
                      _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
                      temp_coeff_tau_s=_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
                      gyro_sf_misalignment=None if sfm is None else sfm * 1e-6,
