@@ -7,7 +7,7 @@ Each case runs a shipped scenario over seeds with ``ekf.tuning = "specification"
 attitude and gyro-bias blocks under the upper 95 % bound (one-sided: the thermal misfit is the same
 deterministic error in every seed), inside the two-sided band, and RMS(error/σ) per state.
 
-Run: ``python benchmarks/spec_consistency.py [--runs 20] [--cases land0,land5,...]``.
+Run: ``python benchmarks/spec_consistency.py [--runs 20] [--cases land0,land5,...] [--first-seed 100]``.
 """
 
 import argparse
@@ -38,11 +38,12 @@ CASES = {
 }
 
 
-def measure(case, tuning, runs):
+def measure(case, tuning, runs, first_seed=100):
     name, variant, dur, rate, cal, over = CASES[case]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + (f"ekf.tuning={tuning}",), runs=runs)
+        r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + (f"ekf.tuning={tuning}",), runs=runs,
+                          first_seed=first_seed)
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     out = {}
     for k in ("attitude", "gyro_bias"):
@@ -61,12 +62,15 @@ def main():
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--cases", default=",".join(CASES))
     ap.add_argument("--tunings", default="specification,scenario")
+    ap.add_argument("--first-seed", type=int, default=100,
+                    help="seeds FIRST … FIRST + runs − 1 (other seeds, other worlds)")
     a = ap.parse_args()
-    print(f"{a.runs} seeds; 'under' = ANEES under its upper 95 % bound, 'band' = inside the two-sided band")
+    print(f"{a.runs} seeds from {a.first_seed}; 'under' = ANEES under its upper 95 % bound, 'band' = inside the "
+          "two-sided band")
     for case in a.cases.split(","):
         for tuning in a.tunings.split(","):
             t0 = time.perf_counter()
-            m = measure(case, tuning, a.runs)
+            m = measure(case, tuning, a.runs, a.first_seed)
             line = f"{case:<21} {tuning:<13}"
             for k, lab in (("attitude", "att"), ("gyro_bias", "bias")):
                 under, band, mean, rz = m[k]
