@@ -504,6 +504,11 @@ class ThermalBiasModel:
         if units != _UNITS:
             raise ValueError(f"{where}: `units` must be {_UNITS} (the file's numbers are in these units; a model in "
                              f"other units is not converted), got {units!r}")
+        for key in ("params", "normalisation"):
+            if key not in d:
+                raise ValueError(f"{where}: missing field `{key}`")
+            if not isinstance(d[key], dict):
+                raise ValueError(f"{where}: `{key}` must be a JSON object, got {type(d[key]).__name__}")
         try:
             m = cls(**d["params"])
             m._check_params()
@@ -562,7 +567,11 @@ class ThermalBiasModel:
             m.downweighted_ = np.asarray(dw, dtype=int)
         except (TypeError, ValueError) as e:
             raise ValueError(f"{where}: {e}") from None
-        m.selection_ = d.get("selection")
+        sel = d.get("selection")
+        if sel is not None and not isinstance(sel, dict):
+            # a record of how the centres were chosen (null for a fixed layout): an object, or nothing
+            raise ValueError(f"{where}: `selection` must be a JSON object or null, got {sel!r}")
+        m.selection_ = sel
         m.residual_ = _check_residual(d.get("residual"), where)
         m.provenance_ = prov
         m.reference_ = prov.get("reference", "run-mean")

@@ -21,6 +21,11 @@ from insthermal.model import ThermalBiasModel
     (lambda d: d["valid_range"].update(temperature_c=[-40.0, 85.0]), "`valid_range`"),
     (lambda d: d["axes"][1]["network"].update(weights=[str(x) for x in d["axes"][1]["network"]["weights"]]),
      "must hold numbers only"),
+    # found by a random campaign over the files (a number where an object belongs)
+    (lambda d: d.update(selection=1e308), "`selection` must be a JSON object or null"),
+    (lambda d: d.update(params=-1), "`params` must be a JSON object, got int"),
+    (lambda d: d.update(normalisation=1e308), "`normalisation` must be a JSON object, got float"),
+    (lambda d: d.pop("params"), "missing field `params`"),
 ])
 def test_an_edited_model_file_is_refused_not_ignored(model_dict, edit, match):
     d = copy.deepcopy(model_dict)
