@@ -526,6 +526,21 @@ def _read_solution(path, need_bias=False):
     bad = ~np.all(np.isfinite(np.column_stack([d[k] for k in d])), axis=1)
     if bad.all():
         raise ValueError(f"{path}: no row has finite values in every column")
+    # a position or attitude no vehicle can have is refused with its row (the rows not compared stand in as 0)
+    from insthermal.screening import check_range
+
+    for col, what in (("latitude_deg", "latitude_rad"), ("longitude_deg", "longitude_rad"), ("height_m", "height_m"),
+                      ("pitch_deg", "pitch_rad")):
+        x = np.where(bad, 0.0, d[col])
+        check_range(x if what == "height_m" else np.radians(x), what, f"{path}: column {col}", rows=True,
+                    deg=what != "height_m")
+    # roll and yaw may come unwrapped from another INS (720° after two turns): only a number no angle reaches
+    for col in ("roll_deg", "yaw_deg"):
+        big = ~bad & (np.abs(d[col]) > 1e6)
+        if big.any():
+            k = int(np.flatnonzero(big)[0])
+            raise ValueError(f"{path}: column {col}: {float(d[col][k])!r} at row {k + 2} (1-based, header = row 1) "
+                             "is not an angle in degrees (beyond ±1e6°)")
     if bad.any():
         from insthermal.screening import RecordWarning, row_spans
 

@@ -56,6 +56,31 @@ def test_compare_skips_rows_without_numbers_and_writes_valid_json(tmp_path, caps
     assert "1 row(s) with NaN/empty values at rows 7" in cap.err
 
 
+@pytest.mark.parametrize("col, value, match", [
+    ("latitude_deg", 1e300, r"column latitude_deg: latitude .* at row 9 \(1-based, header = row 1\) is outside"),
+    ("height_m", -7e6, r"column height_m: height -7000000.0 at row 9"),
+    ("pitch_deg", 95.0, r"column pitch_deg: pitch .* at row 9"),
+    ("yaw_deg", 1e300, r"column yaw_deg: 1e\+300 at row 9 .* not an angle"),
+])
+def test_compare_refuses_a_solution_no_vehicle_can_have_by_row(tmp_path, capsys, col, value, match):
+    """Found by a random campaign: a 1e300 latitude made compare's statistics inf and its message "Out of range
+    float values are not JSON compliant". An unwrapped yaw of two turns (720°) is still an angle."""
+    from insthermal.fileio import write_columns_csv
+
+    n = 20
+    cols = {"time_s": np.arange(n, dtype=float), "latitude_deg": np.full(n, 40.0), "longitude_deg": np.full(n, 116.0),
+            "height_m": np.zeros(n), "roll_deg": np.zeros(n), "pitch_deg": np.zeros(n),
+            "yaw_deg": np.linspace(0.0, 720.0, n)}
+    write_columns_csv(tmp_path / "truth.csv", cols)
+    assert main(["compare", str(tmp_path / "truth.csv"), str(tmp_path / "truth.csv"), "--json"]) == 0
+    capsys.readouterr()
+    sol = {k: v.copy() for k, v in cols.items()}
+    sol[col][7] = value
+    write_columns_csv(tmp_path / "sol.csv", sol)
+    assert main(["compare", str(tmp_path / "sol.csv"), str(tmp_path / "truth.csv"), "--json"]) == 2
+    assert re.search(match, capsys.readouterr().err)
+
+
 @pytest.mark.parametrize("gyro_unit, accel_unit, increments, match", [
     ("rad/s", "m/s2", False, "median rotation rate is"),       # a static deg/h record declared rad/s
     ("deg/h", "g", False, "median specific force is"),          # m/s² declared g: 9.8 g
