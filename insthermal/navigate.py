@@ -306,6 +306,26 @@ def _epochs(record, aids, cfg, use_filter):
     return _Epochs(m, ends, np.r_[0, ends[:-1]], served)
 
 
+def _check_first_fix(a, llh0, cfg, t0):
+    """Warn where the first position fix (within 10 s of the start) is farther from the given initial position than
+    the two σ allow many times over: a fix from another place, or another time base, is then the cause of what the
+    filter does next, not the unit."""
+    from insthermal.aiding import ned_position_error
+
+    near = np.flatnonzero(a.t_s - t0 <= 10.0)
+    if near.size == 0:
+        return
+    i = int(near[0])
+    d = float(np.linalg.norm(ned_position_error(llh0, a.llh[i])))
+    s_fix = float(np.max(a.sigma_m[i])) if getattr(a, "sigma_m", None) is not None else 0.0
+    allow = 100.0 * math.hypot(cfg.ekf.pos_sigma_m if cfg.ekf is not None else 1.0, s_fix)
+    if d > max(allow, 100.0):
+        warnings.warn(f"{a.name}: the first position fix (t = {a.t_s[i]:.3f} s) is {d:.4g} m from the initial "
+                      f"position (init_llh / --init-llh), beyond 100× their σ: the fixes are from another place or "
+                      "another time base, or the initial position is wrong; what the filter estimates follows from "
+                      "that", NavigationWarning, stacklevel=4)
+
+
 def _initial_state(record, ep, model, th, cfg, use_filter, info):
     """Position (given or the first fix), velocity (given, zero, or the first velocity fix), attitude (given or
     aligned), and the filter with its initial covariance."""
@@ -313,6 +333,8 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
     aid = {k: v[0] for k, v in ep.served.items()}
     if cfg.init_llh is not None:
         llh0 = np.asarray(cfg.init_llh, dtype=float)
+        if "position" in aid:
+            _check_first_fix(aid["position"], llh0, cfg, t0)
     elif "position" in aid:
         a = aid["position"]
         llh0 = a.llh[0].copy()

@@ -158,6 +158,22 @@ def test_nis_monitor_warns_for_a_filter_told_a_wrong_noise_level():
     assert sol.summary()["nis_monitor"]["epochs_flagged"] > 0
 
 
+def test_fixes_from_another_place_are_named_as_the_cause():
+    """Position fixes 1° of latitude (111 km) from the given initial position: the filter's biases then run away
+    and the bias warning blames the unit; a warning first names the fixes against --init-llh. The same
+    fixes where they belong say nothing of the kind."""
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 120.0, 10, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=2, noise=True, thermal=False))
+    fixes = make_aiding(traj, truth, "position", 0.5, 5)[0]
+    far = PositionFixes(fixes.t_s, fixes.llh + np.array([math.radians(1.0), 0.0, 0.0]), 0.5)
+    with pytest.warns(NavigationWarning, match=r"first position fix \(t = 1.000 s\) is 1.11e\+05 m from the initial"):
+        navigate(rec, far, None, NavConfig(**_init(traj)))
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        navigate(rec, fixes, None, NavConfig(**_init(traj)))
+    assert not [x for x in w if "first position fix" in str(x.message)]
+
+
 def _small_scenario(tmp_path):
     text = (SCENARIO_DIR / "land_vehicle_position.toml").read_text()
     text = text.replace("duration_s = 3600.0", "duration_s = 900.0").replace("duration_s = 7200.0",
