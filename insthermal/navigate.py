@@ -198,6 +198,8 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     record, cfg = start_at_window(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
+    if use_filter:
+        _check_zupt_motion(ep)
     s, ekf, ekf_cfg, p0_extra = _initial_state(record, ep, model, th, cfg, use_filter, info)
     st = _Store(record, ep, ekf, cfg, info, th)
     _run(record, model, th, ep, cfg, s, ekf, st, hold)
@@ -304,6 +306,33 @@ def _epochs(record, aids, cfg, use_filter):
         ok = np.flatnonzero(e >= 1)
         served[kind] = (a, ok, np.searchsorted(ends, e[ok]))
     return _Epochs(m, ends, np.r_[0, ends[:-1]], served)
+
+
+def _check_zupt_motion(ep):
+    """Warn where zero-velocity updates fall where the position or velocity fixes show the unit moving: the ZUPT
+    intervals cover motion, and what the filter estimates follows from that (not from the unit)."""
+    from insthermal.aiding import moving_times
+
+    if "zupt" not in ep.served:
+        return
+    z = ep.served["zupt"][0]
+    fixes = [a for kind, (a, _, _) in ep.served.items() if kind in ("position", "velocity")]
+    mv = moving_times(fixes) if fixes else None
+    if mv is None or mv.size == 0 or z.t_s.size == 0:
+        return
+    mv = np.sort(mv)
+    # a ZUPT at the time of a fix that shows motion (to half the fixes' spacing) is in motion; a stop's first and last
+    # second can be one each, so a share under a fifth is left alone
+    gap = max(float(np.median(np.diff(np.sort(np.concatenate([a.t_s for a in fixes]))))) if sum(
+        a.t_s.size for a in fixes) > 1 else 1.0, 1e-3)
+    j = np.clip(np.searchsorted(mv, z.t_s), 1, mv.size) - 1
+    near = np.minimum(np.abs(z.t_s - mv[j]), np.abs(z.t_s - mv[np.minimum(j + 1, mv.size - 1)])) <= 0.5 * gap
+    n = int(near.sum())
+    if n >= 3 and n >= 0.2 * z.t_s.size:
+        warnings.warn(f"{z.name}: {n} of {z.t_s.size} zero-velocity updates (first at t = "
+                      f"{float(z.t_s[near][0]):.3f} s) fall where the position or velocity fixes show the unit moving: "
+                      "the ZUPT intervals (--zupt) cover motion, and what the filter estimates follows from that",
+                      NavigationWarning, stacklevel=3)
 
 
 def _check_first_fix(a, llh0, cfg, t0):

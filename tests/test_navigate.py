@@ -174,6 +174,26 @@ def test_fixes_from_another_place_are_named_as_the_cause():
     assert not [x for x in w if "first position fix" in str(x.message)]
 
 
+def test_zero_velocity_updates_on_a_moving_vehicle_are_named_as_the_cause():
+    """``--zupt all`` on a vehicle the position fixes show moving: a warning names the ZUPTs against the fixes (the
+    bias warning that follows would blame the unit); ZUPTs in the vehicle's still start only say nothing."""
+    traj = tj.manoeuvre(tj.LAND_VEHICLE, 180.0, 10, 40.0, heading_deg=30)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=2, noise=True, thermal=False))
+    fixes = make_aiding(traj, truth, "position", 0.5, 5)[0]
+    speed = np.linalg.norm(traj.v_n, axis=1)
+    still_end = float(np.flatnonzero(speed > 0.05)[0] * traj.dt) if np.any(speed > 0.05) else 0.0
+    assert still_end > 5.0  # the manoeuvre starts still
+    every = Zupt(np.arange(1.0, 180.0), 0.01)
+    with pytest.warns(NavigationWarning, match=r"of 179 zero-velocity updates .* fall where the position or velocity "
+                                               r"fixes show the unit moving"):
+        navigate(rec, [fixes, every], None, NavConfig(**_init(traj)))
+    start = Zupt(np.arange(1.0, np.floor(still_end)), 0.01)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        navigate(rec, [fixes, start], None, NavConfig(**_init(traj)))
+    assert not [x for x in w if "zero-velocity updates" in str(x.message)]
+
+
 def _small_scenario(tmp_path):
     text = (SCENARIO_DIR / "land_vehicle_position.toml").read_text()
     text = text.replace("duration_s = 3600.0", "duration_s = 900.0").replace("duration_s = 7200.0",
