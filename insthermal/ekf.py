@@ -243,12 +243,12 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     specific force, Coriolis, the accelerometer bias and the vertical gravity gradient.
     With ``sf`` the gyro scale-factor errors (states 15–17) drive the attitude error through C_nb·diag(ω_ib_b);
     with ``ima`` ≥ 0 the six off-diagonal misalignments m (states ima…ima+5; δω_r = m_rc·ω_c) through
-    C_nb[:, r]·ω_c. A ``gm_rate`` of six entries carries a second gyro-bias part as three states after those
-    (the Gauss–Markov instability, −1/τ on their diagonal from ``gm_rate[3:]``), driving the attitude like the first.
+    C_nb[:, r]·ω_c. With ``ib`` ≥ 0 a second gyro-bias part (the Gauss–Markov instability, states ib…ib+2, −1/τ on
+    their diagonal from ``gm_rate[3:]``) drives the attitude like the first.
     With ``iat`` ≥ 0 the accelerometer bias temperature coefficients κ (states iat…iat+2, random constants) drive the
     velocity error through C_nb·κ·ΔT, ΔT = ``dT`` the epoch's temperature less the run's start, °C. With ``irc`` ≥ 0
     the gyro bias rate coefficients κ_r (states irc…irc+2) drive the attitude through C_nb·κ_r·Ṫ, Ṫ = ``rate``
-    (°C/s). ``ib``: the instability states' index (default: just before the accelerometer coefficients, or last).
+    (°C/s).
     """
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
@@ -275,8 +275,7 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     F[6:9, 9:12] = C_nb
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
-    if gm_rate.shape[0] == 6:
-        ib = ib if ib >= 0 else (iat if iat >= 0 else n) - 3
+    if ib >= 0:
         F[6:9, ib:ib + 3] = C_nb
         for i in range(3):
             F[ib + i, ib + i] = gm_rate[3 + i]
@@ -335,6 +334,35 @@ def _correct_nav(state, x):
         state[3 + i] -= x[3 + i]
     q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
     state[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+
+
+@njit(cache=True)
+def _reported_bias_cov(P, bi_cov, ib, irc, rate, out):
+    """Into ``out`` (3, 3): the covariance of the reported gyro bias b + g + κ_r·Ṫ from P (the bias block; the
+    instability's states ``ib`` ≥ 0 with the cross terms, or its variance ``bi_cov`` where it is not a state; the rate
+    coefficients ``irc`` ≥ 0 at the temperature rate ``rate``)."""
+    for a in range(3):
+        for c in range(3):
+            if ib < 0:
+                v = P[9 + a, 9 + c] + bi_cov[a, c]
+            else:
+                v = P[9 + a, 9 + c] + P[ib + a, ib + c] + P[9 + a, ib + c] + P[ib + a, 9 + c]
+            if irc >= 0:
+                v += rate * (P[9 + a, irc + c] + P[irc + a, 9 + c]) + rate * rate * P[irc + a, irc + c]
+                if ib >= 0:
+                    v += rate * (P[ib + a, irc + c] + P[irc + a, ib + c])
+            out[a, c] = v
+
+
+@njit(cache=True)
+def _reported_accel_var(P, iat, dT, out):
+    """Into ``out`` (3,): the variance of the reported accelerometer bias b_a + κ·ΔT from P (with the coefficient
+    states ``iat`` ≥ 0: var b_a + ΔT²·var κ + 2ΔT·cov(b_a, κ))."""
+    for c in range(3):
+        v = P[12 + c, 12 + c]
+        if iat >= 0:
+            v = v + dT**2 * P[iat + c, iat + c] + 2 * dT * P[12 + c, iat + c]
+        out[c] = v
 
 
 class ResidualBiasEKF:
@@ -456,11 +484,9 @@ class ResidualBiasEKF:
     def accel_bias_var(self, P, temp_offset_c):
         """Its variance per axis from P (n, n), shape (3,): with the coefficient states
         var b_a + ΔT²·var κ + 2ΔT·cov(b_a, κ)."""
-        d = np.diagonal(P)[12:15]
-        i = self.i_accel_tc
-        if i < 0:
-            return d
-        return d + temp_offset_c**2 * np.diagonal(P)[i:i + 3] + 2 * temp_offset_c * np.diagonal(P[12:15, i:i + 3])
+        out = np.empty(3)
+        _reported_accel_var(np.ascontiguousarray(P), self.i_accel_tc, float(temp_offset_c), out)
+        return out
 
     def gyro_bias_at(self, temp_rate_cps):
         """The reported gyro bias estimate at a temperature rate (°C/s): b̂ (+ the instability's part) + κ̂_r·Ṫ, rad/s."""
@@ -471,19 +497,10 @@ class ResidualBiasEKF:
         """The covariance of the reported gyro bias from the filter's P (n, n): the bias block, plus the instability
         (its states' block and the cross terms, or its variance where it is not a state) and the rate coefficient's
         part at ``temp_rate_cps`` (°C/s), shape (3, 3)."""
-        i, r = self.i_instability, self.i_rate_coeff
-        if i < 0 and r < 0:
-            return P[9:12, 9:12] + self.bias_instability_cov
-        if r < 0:
-            return P[9:12, 9:12] + P[i:i + 3, i:i + 3] + P[9:12, i:i + 3] + P[i:i + 3, 9:12]
-        # the reported bias is L·x with L = [I at 9, I at the instability, Ṫ·I at the rate coefficient]
-        L = np.zeros((3, P.shape[0]))
-        L[:, 9:12] = I3
-        if i >= 0:
-            L[:, i:i + 3] = I3
-        L[:, r:r + 3] = temp_rate_cps * I3
-        out = L @ P @ L.T
-        return out if i >= 0 else out + self.bias_instability_cov
+        out = np.empty((3, 3))
+        _reported_bias_cov(np.ascontiguousarray(P), self.bias_instability_cov, self.i_instability, self.i_rate_coeff,
+                           float(temp_rate_cps), out)
+        return out
 
     @property
     def P(self):

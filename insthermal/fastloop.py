@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
-from insthermal.ekf import _correct_nav, _phi_qd
+from insthermal.ekf import _correct_nav, _phi_qd, _reported_accel_var, _reported_bias_cov
 from insthermal.kalman import _kf_predict, _kf_update
 from insthermal.rotation import quat_to_dcm_1, skew_1
 from insthermal.strapdown import _mechanize_kernel
@@ -108,21 +108,13 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     C3 = np.empty((1, 3, 3))
     f1 = np.empty((1, 3))
     w1 = np.zeros((1, 3))
-    # with instability states gb holds the constant part, then the Gauss–Markov part (three states before the
-    # accelerometer coefficients, or the last three)
-    two = gb.shape[0] == 6
     gt = np.empty(3)
     abe = np.empty(3)
     for i in range(E):
         k = e0 + i
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
-        _total(gb, gt)
-        if irc >= 0:
-            for c in range(3):
-                gt[c] += grc[c] * rate_ep[k]
-        for c in range(3):
-            abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
+        _reported(gb, grc, irc, rate_ep[k], ab, atc, iat, dT_ep[k], gt, abe)
         d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, abe, sf, ma, has_sf, ima, rotates)
         b_est[k, :] = f_mean[k] + gt
         sums[:] = 0.0
@@ -192,44 +184,46 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             x_o[k, :] = x
         if had:
             _correct_nav(s, x)
-            for c in range(3):
-                gb[c] += x[9 + c]
-                ab[c] += x[12 + c]
-                if two:
-                    gb[3 + c] += x[ib + c]
-                if iat >= 0:
-                    atc[c] += x[iat + c]
-                if irc >= 0:
-                    grc[c] += x[irc + c]
-            if has_sf:
-                for c in range(3):
-                    sf[c] += x[15 + c]
-            if ima >= 0:
-                for c in range(6):
-                    ma[c] += x[ima + c]
+            _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc)
             x = np.zeros(n)
+        _reported(gb, grc, irc, rate_ep[k], ab, atc, iat, dT_ep[k], gt, abe)
         if smooth:
-            _total(gb, gt)
-            if irc >= 0:
-                for c in range(3):
-                    gt[c] += grc[c] * rate_ep[k]
             B_o[k, :] = gt
-        for c in range(3):
-            abe[c] = ab[c] + atc[c] * dT_ep[k] if iat >= 0 else ab[c]
-        _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k])
-        if iat >= 0:
-            # the accelerometer bias at this temperature: b_a + κ·ΔT
-            for c in range(3):
-                sigo[k, 12 + c] = math.sqrt(P[12 + c, 12 + c] + dT_ep[k] ** 2 * P[iat + c, iat + c]
-                                            + 2 * dT_ep[k] * P[12 + c, iat + c])
+        _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k],
+               iat, dT_ep[k])
     return x, P, Phi, Qd, elapsed
 
 
 @njit(cache=True)
-def _total(gb, out):
-    """The reported bias estimate: gb (3,), or the sum of its two parts (6,)."""
+def _reported(gb, grc, irc, rate, ab, atc, iat, dT, gt, abe):
+    """Into ``gt`` and ``abe`` (3,): the reported gyro bias — gb (3,), or the sum of its two parts (6,: with
+    instability states), plus κ_r·Ṫ with rate coefficients (``irc`` ≥ 0) — and accelerometer bias (+ κ·ΔT with
+    coefficient states, ``iat`` ≥ 0)."""
     for c in range(3):
-        out[c] = gb[c] + gb[3 + c] if gb.shape[0] == 6 else gb[c]
+        gt[c] = gb[c] + gb[3 + c] if gb.shape[0] == 6 else gb[c]
+        if irc >= 0:
+            gt[c] += grc[c] * rate
+        abe[c] = ab[c] + atc[c] * dT if iat >= 0 else ab[c]
+
+
+@njit(cache=True)
+def _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc):
+    """Closed-loop feedback of the error states into the accumulated estimates (in place)."""
+    for c in range(3):
+        gb[c] += x[9 + c]
+        ab[c] += x[12 + c]
+        if ib >= 0:
+            gb[3 + c] += x[ib + c]
+        if iat >= 0:
+            atc[c] += x[iat + c]
+        if irc >= 0:
+            grc[c] += x[irc + c]
+    if has_sf:
+        for c in range(3):
+            sf[c] += x[15 + c]
+    if ima >= 0:
+        for c in range(6):
+            ma[c] += x[ima + c]
 
 
 @njit(cache=True)
@@ -257,25 +251,22 @@ def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima
 
 
 @njit(cache=True)
-def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate):
-    """What the run keeps of epoch k: the state, every σ, the attitude and bias covariance (with instability
-    states at ``ib`` ≥ 0: of the sum of both parts; with rate-coefficient states at ``irc`` ≥ 0, their part at the
-    temperature rate ``rate``), the estimates."""
+def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate, iat, dT):
+    """What the run keeps of epoch k: the state, every σ, the attitude and the reported biases' covariance
+    (:func:`insthermal.ekf._reported_bias_cov`, the accelerometer's σ with coefficient states at ``iat`` ≥ 0), the
+    estimates."""
     post[k, :] = s[:10]
     for c in range(P.shape[0]):
         sigo[k, c] = math.sqrt(P[c, c])
     for a in range(3):
         for c in range(3):
             P_att[k, a, c] = P[6 + a, 6 + c]
-            if ib < 0:
-                v = P[9 + a, 9 + c] + bi_cov[a, c]
-            else:
-                v = P[9 + a, 9 + c] + P[ib + a, ib + c] + P[9 + a, ib + c] + P[ib + a, 9 + c]
-            if irc >= 0:
-                v += rate * (P[9 + a, irc + c] + P[irc + a, 9 + c]) + rate * rate * P[irc + a, irc + c]
-                if ib >= 0:
-                    v += rate * (P[ib + a, irc + c] + P[irc + a, ib + c])
-            P_bg[k, a, c] = v
+    _reported_bias_cov(P, bi_cov, ib, irc, rate, P_bg[k])
+    if iat >= 0:
+        va = np.empty(3)
+        _reported_accel_var(P, iat, dT, va)
+        for c in range(3):
+            sigo[k, 12 + c] = math.sqrt(va[c])
     a_est[k, :] = ab
     sf_est[k, :] = sf
     if ma_est.shape[0] > 0:

@@ -322,7 +322,7 @@ def test_accelerometer_temperature_coefficient_states_multiply_the_temperature_c
 
     C = euler_to_dcm(np.array([0.1, -0.2, 0.7]))
     F = _dynamics(C, np.array([0.0, 0.0, -9.8]), 0.7, 0.0, np.zeros(3), np.zeros(6), np.zeros(3), 21, False, -1,
-                  18, 12.5)
+                  18, 12.5, 15)
     np.testing.assert_allclose(F[3:6, 18:21], 12.5 * C, rtol=1e-15)
     np.testing.assert_array_equal(F[3:6, 12:15], C)
     np.testing.assert_array_equal(F[6:9, 15:18], C)  # the instability states before them drive the attitude
