@@ -1,5 +1,7 @@
 """What the navigator says about its own trustworthiness: the NIS monitor's verdict (or, short of its windows, the run's
-NIS), a bias estimate that leaves what its prior allows, an attitude σ beyond the small-angle error model.
+NIS), a bias estimate that leaves what its prior allows, an attitude σ beyond the small-angle error model; and, before
+the run, aiding that contradicts the initial position or itself (ZUPTs where the fixes show motion), after it a
+solution no vehicle can have.
 """
 
 from __future__ import annotations
@@ -113,3 +115,67 @@ def _diagnose(sol, ekf, ekf_cfg, q_open, p0_extra, cfg, info):
                       f"first at t = {sol.t_s[k]:.1f} s): beyond its small-angle error model, its σ and estimates are "
                       "not to be trusted there (better aiding, a heading fix, or a thermal model for the gyro)",
                       NavigationWarning, stacklevel=3)
+
+
+# before the run: aiding that contradicts itself or the initial state; after it: a solution no vehicle can have
+def _check_zupt_motion(ep):
+    """Warn where zero-velocity updates fall where the position or velocity fixes show the unit moving: the ZUPT
+    intervals cover motion, and what the filter estimates follows from that (not from the unit)."""
+    from insthermal.aiding import moving_times
+
+    if "zupt" not in ep.served:
+        return
+    z = ep.served["zupt"][0]
+    fixes = [a for kind, (a, _, _) in ep.served.items() if kind in ("position", "velocity")]
+    mv = moving_times(fixes) if fixes else None
+    if mv is None or mv.size == 0 or z.t_s.size == 0:
+        return
+    mv = np.sort(mv)
+    # a ZUPT at the time of a fix that shows motion (to half the fixes' spacing) is in motion; a stop's first and last
+    # second can be one each, so a share under a fifth is left alone
+    gap = max(float(np.median(np.diff(np.sort(np.concatenate([a.t_s for a in fixes]))))) if sum(
+        a.t_s.size for a in fixes) > 1 else 1.0, 1e-3)
+    j = np.clip(np.searchsorted(mv, z.t_s), 1, mv.size) - 1
+    near = np.minimum(np.abs(z.t_s - mv[j]), np.abs(z.t_s - mv[np.minimum(j + 1, mv.size - 1)])) <= 0.5 * gap
+    n = int(near.sum())
+    if n >= 3 and n >= 0.2 * z.t_s.size:
+        warnings.warn(f"{z.name}: {n} of {z.t_s.size} zero-velocity updates (first at t = "
+                      f"{float(z.t_s[near][0]):.3f} s) fall where the position or velocity fixes show the unit moving: "
+                      "the ZUPT intervals (--zupt) cover motion, and what the filter estimates follows from that",
+                      NavigationWarning, stacklevel=3)
+
+
+def _check_first_fix(a, llh0, cfg, t0):
+    """Warn where the first position fix (within 10 s of the start) is farther from the given initial position than
+    the two σ allow many times over: a fix from another place, or another time base, is then the cause of what the
+    filter does next, not the unit."""
+    from insthermal.aiding import ned_position_error
+
+    near = np.flatnonzero(a.t_s - t0 <= 10.0)
+    if near.size == 0:
+        return
+    i = int(near[0])
+    d = float(np.linalg.norm(ned_position_error(llh0, a.llh[i])))
+    s_fix = float(np.max(a.sigma_m[i])) if getattr(a, "sigma_m", None) is not None else 0.0
+    allow = 100.0 * math.hypot(cfg.ekf.pos_sigma_m if cfg.ekf is not None else 1.0, s_fix)
+    if d > max(allow, 100.0):
+        warnings.warn(f"{a.name}: the first position fix (t = {a.t_s[i]:.3f} s) is {d:.4g} m from the initial "
+                      f"position (init_llh / --init-llh), beyond 100× their σ: the fixes are from another place or "
+                      "another time base, or the initial position is wrong; what the filter estimates follows from "
+                      "that", NavigationWarning, stacklevel=4)
+
+
+def _check_physical(sol, name):
+    """Stop where the solution leaves its physical range: nothing impossible is returned or written."""
+    from insthermal.screening import LIMITS
+
+    lat, h = sol.llh[:, 0], sol.llh[:, 2]
+    v = np.linalg.norm(sol.v_n, axis=1)
+    for what, x in (("height_m", h), ("speed_mps", v)):
+        lo, hi, unit = LIMITS[what]
+        bad = ~((x >= lo) & (x <= hi))
+        if bad.any() or not np.all(np.isfinite(lat)):
+            k = int(np.argmax(bad | ~np.isfinite(lat)))
+            raise ValueError(f"{name}: the solution leaves its physical range at t = {float(sol.t_s[k]):.3f} s "
+                             f"({what.rsplit('_', 1)[0]} {float(x[k]):.6g}, range {lo:g} … {hi:g} {unit}): the IMU "
+                             "record, its units or the aiding are not what they are said to be; nothing written")

@@ -19,18 +19,32 @@ sample by the velocity (lever in time, not in space).
 from __future__ import annotations
 
 import dataclasses
-import math
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from insthermal.aiding import BodyVelocity, Measurement, PositionFixes, VelocityFixes, Zupt
-from insthermal.diagnostics import SMALL_ANGLE_SIGMA, NavigationWarning, _diagnose  # noqa: F401  (re-exported)
+from insthermal.diagnostics import (  # noqa: F401  (re-exported)
+    SMALL_ANGLE_SIGMA,
+    NavigationWarning,
+    _check_first_fix,
+    _check_physical,
+    _check_zupt_motion,
+    _diagnose,
+)
 from insthermal.ekf import ResidualBiasEKF
 from insthermal.model import ExtrapolationWarning
 from insthermal.navconfig import NavConfig
-from insthermal.records import NavRecord, temperature_rate
+from insthermal.records import (  # noqa: F401  (the run-length statistics are re-exported: they lived here)
+    ROTATION_RATE_THRESHOLD,
+    TEMPERATURE_RATE_THRESHOLD,
+    NavRecord,
+    _longest_rotation_s,
+    _longest_run_s,
+    _longest_temperature_run_s,
+    temperature_rate,
+)
 from insthermal.rotation import euler_to_quat
 from insthermal.smoother import _SmootherSpill, rts_smooth
 from insthermal.solution import _DOF, _STATE_NAMES, NavSolution, UpdateLog  # noqa: F401  (re-exported)
@@ -78,47 +92,6 @@ def _event_epochs(a, t_s, t0, dt, name):
         raise ValueError(f"{a.name}: no {a.kind} aiding inside the record's span ({t0:.3f}–{t_s[-1]:.3f} s); "
                          f"the aiding spans {t[0]:.3f}–{t[-1]:.3f} s")
     return ends
-
-
-ROTATION_RATE_THRESHOLD = math.radians(0.5)  # rad/s: what counts as turning (a vehicle's turn, a sweep)
-# the error-state filter linearises C_nb ≈ (I − [ψ×]) C̃_nb: at 3σ = 9° the neglected ψ²/2 terms are 8 % of ψ,
-# and the σ of a filter whose attitude σ passes 3° are no longer what its errors do
-
-def _longest_run_s(mag, w, label):
-    """Longest run of samples with one non-zero ``label``, s: over each, (∫mag dt)² / ∫mag² dt — its duration
-    if ``mag`` is constant, shorter if it peaks or decays. 1 s if no sample is labelled.
-
-    mag, w, label : ndarray, shape (N,) — the magnitude (≥ 0), each sample's interval (s), its run label."""
-    if not label.any():
-        return 1.0
-    edges = np.flatnonzero(np.diff(np.r_[0.0, label, 0.0]))
-    c1, c2 = np.r_[0.0, np.cumsum(mag * w)], np.r_[0.0, np.cumsum(mag * mag * w)]
-    s, e = edges[:-1], edges[1:]
-    keep = label[s] != 0
-    a1, a2 = (c1[e] - c1[s])[keep], (c2[e] - c2[s])[keep]
-    return float(max(1.0, np.max(a1 * a1 / np.maximum(a2, 1e-300))))
-
-
-def _longest_rotation_s(record, threshold=ROTATION_RATE_THRESHOLD):
-    """Longest rotation in a record, s: the longest run of samples with |ω| > ``threshold`` by
-    :func:`_longest_run_s`."""
-    w = record.intervals()
-    rate = np.sqrt(np.einsum("ij,ij->i", record.dtheta, record.dtheta)) / w
-    return _longest_run_s(rate, w, (rate > threshold).astype(float))
-
-
-TEMPERATURE_RATE_THRESHOLD = 0.01 / 60.0  # °C/s (0.01 °C/min): slower is not a ramp
-
-
-def _longest_temperature_run_s(t_s, rate, threshold=TEMPERATURE_RATE_THRESHOLD):
-    """Longest one-way temperature run, s: the rate's sign (where faster than ``threshold``) carried across
-    slower samples, and the longest run of one sign by :func:`_longest_run_s` — its duration at a constant
-    rate, shorter for a decaying warm-up. 1 s if the temperature does not move."""
-    w = np.diff(np.r_[t_s[0] - (t_s[1] - t_s[0]), t_s])
-    sg = np.where(np.abs(rate) > threshold, np.sign(rate), 0.0)
-    # each slow sample takes the sign of the last fast one (0 before the first)
-    filled = sg[np.maximum.accumulate(np.where(sg != 0, np.arange(sg.size), 0))]
-    return _longest_run_s(np.abs(rate), w, filled)
 
 
 def _epoch_means(rows, counts):
@@ -306,53 +279,6 @@ def _epochs(record, aids, cfg, use_filter):
         ok = np.flatnonzero(e >= 1)
         served[kind] = (a, ok, np.searchsorted(ends, e[ok]))
     return _Epochs(m, ends, np.r_[0, ends[:-1]], served)
-
-
-def _check_zupt_motion(ep):
-    """Warn where zero-velocity updates fall where the position or velocity fixes show the unit moving: the ZUPT
-    intervals cover motion, and what the filter estimates follows from that (not from the unit)."""
-    from insthermal.aiding import moving_times
-
-    if "zupt" not in ep.served:
-        return
-    z = ep.served["zupt"][0]
-    fixes = [a for kind, (a, _, _) in ep.served.items() if kind in ("position", "velocity")]
-    mv = moving_times(fixes) if fixes else None
-    if mv is None or mv.size == 0 or z.t_s.size == 0:
-        return
-    mv = np.sort(mv)
-    # a ZUPT at the time of a fix that shows motion (to half the fixes' spacing) is in motion; a stop's first and last
-    # second can be one each, so a share under a fifth is left alone
-    gap = max(float(np.median(np.diff(np.sort(np.concatenate([a.t_s for a in fixes]))))) if sum(
-        a.t_s.size for a in fixes) > 1 else 1.0, 1e-3)
-    j = np.clip(np.searchsorted(mv, z.t_s), 1, mv.size) - 1
-    near = np.minimum(np.abs(z.t_s - mv[j]), np.abs(z.t_s - mv[np.minimum(j + 1, mv.size - 1)])) <= 0.5 * gap
-    n = int(near.sum())
-    if n >= 3 and n >= 0.2 * z.t_s.size:
-        warnings.warn(f"{z.name}: {n} of {z.t_s.size} zero-velocity updates (first at t = "
-                      f"{float(z.t_s[near][0]):.3f} s) fall where the position or velocity fixes show the unit moving: "
-                      "the ZUPT intervals (--zupt) cover motion, and what the filter estimates follows from that",
-                      NavigationWarning, stacklevel=3)
-
-
-def _check_first_fix(a, llh0, cfg, t0):
-    """Warn where the first position fix (within 10 s of the start) is farther from the given initial position than
-    the two σ allow many times over: a fix from another place, or another time base, is then the cause of what the
-    filter does next, not the unit."""
-    from insthermal.aiding import ned_position_error
-
-    near = np.flatnonzero(a.t_s - t0 <= 10.0)
-    if near.size == 0:
-        return
-    i = int(near[0])
-    d = float(np.linalg.norm(ned_position_error(llh0, a.llh[i])))
-    s_fix = float(np.max(a.sigma_m[i])) if getattr(a, "sigma_m", None) is not None else 0.0
-    allow = 100.0 * math.hypot(cfg.ekf.pos_sigma_m if cfg.ekf is not None else 1.0, s_fix)
-    if d > max(allow, 100.0):
-        warnings.warn(f"{a.name}: the first position fix (t = {a.t_s[i]:.3f} s) is {d:.4g} m from the initial "
-                      f"position (init_llh / --init-llh), beyond 100× their σ: the fixes are from another place or "
-                      "another time base, or the initial position is wrong; what the filter estimates follows from "
-                      "that", NavigationWarning, stacklevel=4)
 
 
 def _initial_state(record, ep, model, th, cfg, use_filter, info):
@@ -681,22 +607,6 @@ def _solution(record, ep, ekf, st, info):
                        accel_bias=st.a_est, gyro_sf=st.sf_est, sigma=sig, P_att=st.P_att, P_gyro_bias=st.P_bg,
                        nis=st.nis, nis_dof=st.nis_dof, updates=updates, prior_state=st.prior_state,
                        prior_P=st.prior_P, prior_gyro_bias=st.prior_b, info=info, gyro_misalignment=st.ma_est)
-
-
-def _check_physical(sol, name):
-    """Stop where the solution leaves its physical range: nothing impossible is returned or written."""
-    from insthermal.screening import LIMITS
-
-    lat, h = sol.llh[:, 0], sol.llh[:, 2]
-    v = np.linalg.norm(sol.v_n, axis=1)
-    for what, x in (("height_m", h), ("speed_mps", v)):
-        lo, hi, unit = LIMITS[what]
-        bad = ~((x >= lo) & (x <= hi))
-        if bad.any() or not np.all(np.isfinite(lat)):
-            k = int(np.argmax(bad | ~np.isfinite(lat)))
-            raise ValueError(f"{name}: the solution leaves its physical range at t = {float(sol.t_s[k]):.3f} s "
-                             f"({what.rsplit('_', 1)[0]} {float(x[k]):.6g}, range {lo:g} … {hi:g} {unit}): the IMU "
-                             "record, its units or the aiding are not what they are said to be; nothing written")
 
 
 def _smooth(sol, record, th, ep, ekf, st):
