@@ -24,6 +24,7 @@ import warnings
 
 import numpy as np
 
+from insthermal import interrupts
 from insthermal.cliargs import HelpFormatter, _join_negative_values, _missing_inputs  # noqa: F401
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
@@ -562,54 +563,6 @@ def _cmd_demo(a):
     return _simulate(scn, a)
 
 
-def _interrupted(e):
-    """Whether an error was caused by an interrupt (a C extension being imported when it came fails with an
-    ImportError whose context is the interrupt)."""
-    while e is not None:
-        if isinstance(e, KeyboardInterrupt | _Terminated):
-            return True
-        e = e.__context__
-    return False
-
-
-class _Terminated(BaseException):
-    """SIGINT or SIGTERM during a run. Not a KeyboardInterrupt: once one has passed through an interpreter-level
-    evaluation that a library runs (numba's loading of cached code, a module imported mid-run), CPython ends the
-    process through SIGINT (-2) even after insthermal has handled it and returned 130."""
-
-
-_PENDING = []  # an interrupt that arrived while compiled code was loading, delivered once it has loaded
-_RETRY_S = 0.01
-
-
-def _in_numba(frame):
-    """Whether the interrupted Python code is numba's own (a dispatcher loading cached machine code)."""
-    while frame is not None:
-        if str(frame.f_globals.get("__name__", "")).startswith("numba"):
-            return True
-        frame = frame.f_back
-    return False
-
-
-def _on_interrupt(signum, frame):
-    """SIGINT and SIGTERM (kill, a batch system's time limit) end the run, staged outputs removed. Not inside numba:
-    an exception raised while a dispatcher loads its cached code leaves it half-initialised (a crash, SIGSEGV, or an
-    exit through SIGINT after insthermal had reported the interrupt); there the interrupt is kept and retried every
-    10 ms (SIGALRM) until the loading is done — for every compiled entry point, not only the epoch loop."""
-    import signal
-
-    if signum == getattr(signal, "SIGALRM", None):
-        if not _PENDING:
-            return
-        signum = _PENDING[-1]
-    if hasattr(signal, "setitimer") and _in_numba(frame):
-        _PENDING.append(signum)
-        signal.setitimer(signal.ITIMER_REAL, _RETRY_S)
-        return
-    _PENDING.clear()
-    raise _Terminated
-
-
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
@@ -619,46 +572,34 @@ def main(argv=None):
     cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate,
             "simulate": _cmd_simulate, "demo": _cmd_demo, "navigate": cmd_navigate, "compare": cmd_compare,
             "scenarios": _cmd_scenarios, "imus": _cmd_imus}
-    import signal
-
+    stopped = f"insthermal {a.cmd}: interrupted; nothing partial written"
     try:
-        old = {sig: signal.signal(sig, _on_interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
-        if hasattr(signal, "setitimer"):
-            old[signal.SIGALRM] = signal.signal(signal.SIGALRM, _on_interrupt)
-    except ValueError:  # not the main thread (an embedding application): leave its handlers alone
-        old = {}
-    try:
-        with warnings.catch_warnings():
+        with interrupts.handled(), warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)
             warnings.showwarning = lambda m, *args, **kw: print(f"warning: {m}", file=sys.stderr)
             _missing_inputs(a)
             return cmds[a.cmd](a)
     except (ValueError, OSError, RuntimeError) as e:
-        if _interrupted(e):  # a library's own error on the way out of an interrupt (matplotlib: "Invalid bounding box")
-            print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+        # a library's own error on the way out of an interrupt (matplotlib: "Invalid bounding box")
+        if interrupts.caused_by_interrupt(e):
+            print(stopped, file=sys.stderr)
             return 130
         print(f"insthermal {a.cmd}: error: {e}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, _Terminated):
-        print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+    except (KeyboardInterrupt, interrupts.Terminated):
+        print(stopped, file=sys.stderr)
         return 130
     except MemoryError:
         print(f"insthermal {a.cmd}: error: out of memory; use a shorter record, fewer centres or a longer "
               "--average-s", file=sys.stderr)
         return 2
     except Exception as e:  # a bug, not bad input: one line, no traceback, and say so
-        if _interrupted(e):
-            print(f"insthermal {a.cmd}: interrupted; nothing partial written", file=sys.stderr)
+        if interrupts.caused_by_interrupt(e):
+            print(stopped, file=sys.stderr)
             return 130
         print(f"insthermal {a.cmd}: internal error ({type(e).__name__}: {e}); please report it with the command "
               "line", file=sys.stderr)
         return 1
-    finally:
-        if hasattr(signal, "setitimer") and old:
-            signal.setitimer(signal.ITIMER_REAL, 0.0)
-        for sig, h in old.items():
-            signal.signal(sig, h)
-        _PENDING.clear()
 
 
 if __name__ == "__main__":  # pragma: no cover

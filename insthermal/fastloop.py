@@ -11,16 +11,14 @@ or a callable residual PSD run epoch by epoch in Python instead.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import signal
-import threading
 
 import numpy as np
 from numba import njit
 
 from insthermal import earth
 from insthermal.ekf import _correct_nav, _phi_qd, _reported_accel_var, _reported_bias_cov
+from insthermal.interrupts import uninterrupted
 from insthermal.kalman import _kf_predict, _kf_update
 from insthermal.rotation import quat_to_dcm_1, skew_1
 from insthermal.strapdown import _mechanize_kernel
@@ -305,23 +303,6 @@ def measurements(ep, ekf, st, cfg):
             "epoch": np.full(off, -1, dtype=np.int64), "dof": np.full(off, 3, dtype=np.int64)}
 
 
-@contextlib.contextmanager
-def _uninterrupted():
-    """SIGINT and SIGTERM held back while a compiled call loads and runs, delivered after it: a Python handler that
-    raises inside numba's dispatcher (its first call loads the cached code) left it half-initialised — a crash
-    (SIGSEGV) or an exit through SIGINT after insthermal had already reported the interrupt. A block of epochs is a
-    fraction of a second, so Ctrl-C still ends the run at once, between blocks."""
-    mask = getattr(signal, "pthread_sigmask", None)
-    if mask is None or threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = mask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        mask(signal.SIG_SETMASK, old)
-
-
 def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
     """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`run_epochs`)."""
     from insthermal.navigate import _epoch_means, _thermal_psds
@@ -348,7 +329,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
     gb, ab = ekf._gb.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
     atc, grc = ekf.accel_tc_.copy(), ekf.gyro_rate_coeff_.copy()
-    with _uninterrupted():
+    with uninterrupted():
         x, P, Phi, Qd, elapsed = run_epochs(
             s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
             hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,

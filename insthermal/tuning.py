@@ -270,7 +270,7 @@ def _states(v, key):
 
 def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=False, tilt_sigma_deg=0.005,
                            heading_sigma_deg=0.05):
-    """The :class:`~insthermal.ekf.EKFConfig` of a values dict (:func:`filter_values`, edge units)."""
+    """The :class:`~insthermal.ekfconfig.EKFConfig` of a values dict (:func:`filter_values`, edge units)."""
     from insthermal.ekf import EKFConfig
 
     for k in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "accel_bias_sigma", "init_pos_sigma", "init_vel_sigma",
