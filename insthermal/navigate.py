@@ -181,15 +181,13 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     if cfg.smooth and use_filter:
         _smooth(sol, record, th, ep, ekf, st)
     if use_filter:
-        q_open = st.q_open
+        # what the coefficient priors let the biases move by at each epoch, (σ_κ·ΔT)² and (σ_κr·Ṫ)², joins the
+        # covering noise accumulated so far (the run's own array: nothing else reads it)
         if ekf.i_accel_tc >= 0:
-            # what the coefficient's prior lets the accelerometer bias move by at each epoch's temperature: (σ_κ·ΔT)²
-            q_open = q_open.copy()
-            q_open[:, 3:] += (st.dT[:, None] * np.asarray(ekf_cfg.accel_temp_coeff_sigma, dtype=float)) ** 2
+            st.q_open[:, 3:] += (st.dT[:, None] * np.asarray(ekf_cfg.accel_temp_coeff_sigma, dtype=float)) ** 2
         if ekf.i_rate_coeff >= 0:
-            q_open = q_open.copy()
-            q_open[:, :3] += (st.rate[:, None] * np.asarray(ekf_cfg.gyro_rate_coeff_sigma, dtype=float)) ** 2
-        _diagnose(sol, ekf, ekf_cfg, q_open, p0_extra, cfg, info)
+            st.q_open[:, :3] += (st.rate[:, None] * np.asarray(ekf_cfg.gyro_rate_coeff_sigma, dtype=float)) ** 2
+        _diagnose(sol, ekf, ekf_cfg, st.q_open, p0_extra, cfg, info)
     return sol
 
 

@@ -244,13 +244,13 @@ def _tau_or_auto(text, flag):
 
 
 _MODELS = {
-    # values key: (choices, default, what "states" needs, where it comes from)
-    "gyro_bias_instability_model": (("states", "attitude-noise"), "attitude-noise", "gyro_bias_instability",
+    # values key: (choices, what "states" needs, where it comes from); the default is DEFAULTS'
+    "gyro_bias_instability_model": (("states", "attitude-noise"), "gyro_bias_instability",
                                     "a bias instability (--gyro-bias-instability, or an --imu specification with one)"),
-    "accel_temp_coeff_model": (("states", "walk"), "walk", "accel_temp_coeff",
+    "accel_temp_coeff_model": (("states", "walk"), "accel_temp_coeff",
                                "a coefficient (--accel-temp-coeff, or an --imu specification with one) and a "
                                "temperature_c column"),
-    "gyro_rate_coeff_model": (("states", "walk"), "walk", "gyro_rate_coeff",
+    "gyro_rate_coeff_model": (("states", "walk"), "gyro_rate_coeff",
                               "a coefficient (--gyro-rate-coeff, or a model file that measured one) and a "
                               "temperature_c column"),
 }
@@ -258,8 +258,8 @@ _MODELS = {
 
 def _states(v, key):
     """Whether a term is carried as states (``--…-model states``), checked against what the states need."""
-    choices, default, needs, why = _MODELS[key]
-    m = v.get(key, default)
+    choices, needs, why = _MODELS[key]
+    m = v.get(key, DEFAULTS[key])
     flag = "--" + key.replace("_", "-")
     if m not in choices:
         raise ValueError(f"{flag} must be {' or '.join(repr(c) for c in choices)}, got {m!r}")
