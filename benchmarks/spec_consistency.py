@@ -32,6 +32,7 @@ CASES = {
     "static5": ("static_warmup_zupt.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ("thermal.ambient_c=25",)),
     "nhc": ("land_vehicle_nhc.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ()),
     "position": ("land_vehicle_position.toml", "rbf+ekf", 3600.0, 10.0, 3600.0, ()),
+    "chamber": ("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0, ()),
     "chamber-tactical": ("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0, ("imu.grade=tactical",)),
     "land5-tactical": ("land_vehicle_gnss.toml", "rbf+ekf", 3600.0, 10.0, 3600.0,
                        ("thermal.ambient_c=25", "imu.grade=tactical")),

@@ -96,8 +96,8 @@ def add_navigate_parser(sub, add_lab_opts):
                          "ExtendedKalmanFilter (the engine of record; same numbers to 1e-10, several times slower)")
     nv.add_argument("--gyro-arw", type=float, default=None, help="filter: gyro angle random walk, deg/√h (0.002)")
     nv.add_argument("--accel-vrw", type=float, default=None, help="filter: accelerometer VRW, m/s/√h (2.5e-5)")
-    nv.add_argument("--gyro-bias-sigma", type=float, default=None,
-                    help="filter: σ of the residual gyro bias, deg/h (Gauss–Markov; 0.01)")
+    nv.add_argument("--gyro-bias-sigma", default=None, metavar="DPH[,DPH,DPH]",
+                    help="filter: σ of the residual gyro bias, deg/h, one value or x,y,z (Gauss–Markov; 0.01)")
     nv.add_argument("--gyro-bias-tau-s", type=float, default=None,
                     help="filter: its correlation time, s ('inf': a random constant; 3600)")
     nv.add_argument("--gyro-bias-instability", type=float, default=None, metavar="DPH",
@@ -406,8 +406,10 @@ def _navigate_config(a, spec, model, rec, aids):
             values[k] = getattr(a, k)
             why[k] = f"--{k.replace('_', '-')}"
     # the values other numbers are derived from (the alignment's σ), checked under their own names first
-    for k in ("gyro_bias_sigma", "accel_bias_sigma"):
-        _positive(values[k], f"--{k.replace('_', '-')}")
+    from insthermal.tuning import axes_values
+
+    axes_values(values["gyro_bias_sigma"], "--gyro-bias-sigma")
+    _positive(values["accel_bias_sigma"], "--accel-bias-sigma")
     align_window, init_heading, heading_sigma = None, None, None
     if a.align is not None:
         if init_rpy is not None:

@@ -12,17 +12,17 @@ What the residual-bias state must hold, with a model:
   mean, so another run starts off by √2·σ_turn-on or σ_turn-on;
 - the model's misfit: its cross-validated residual (``cv_rms_dph``) less the datasheet's in-run instability (which
   the held-out means hold too, and the filter covers on its own);
-- where the record starts δ °C from every calibration ambient, the fitted curve's slope × δ in the constant part
-  (a map shifted by δ °C errs by about f'·δ, mostly as an offset over the run: the model has not seen that
-  ambient);
+- where the record starts δ °C from every calibration ambient, the fitted curve's slope × δ in the slow part
+  (a map shifted by δ °C errs by about f'(T)·δ, which follows the curve as the run's temperature moves along it:
+  the model has not seen that ambient);
 - as a walk: the residual's slope with temperature (measured), its heating/cooling hysteresis over the calibrated
   range, the curve slope × δ / range where the ambient is new, and its sensitivity to the temperature rate
   (measured); outside the calibrated range the datasheet's whole bias temperature coefficient.
 
 Without a model the state holds the turn-on bias, and the thermal drift is its walk: (k·abs(dT/dt))²·τ with the
 datasheet coefficient k and τ the record's longest one-way temperature run adds up to (k·ΔT)² over that run.
-The state is a random constant where the constant dominates (the fast instability is then attitude noise), a
-30 min Gauss–Markov process where the slow part does.
+Each axis has its own σ. The state is a random constant where the constant dominates, a 30 min Gauss–Markov
+process where the slow part does; the datasheet's instability is three Gauss–Markov states of its own.
 """
 
 from __future__ import annotations
@@ -123,12 +123,15 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     slow_max, const_max = float(np.max(slow)), float(np.max(const))
     split = const_max >= slow_max
     tau = math.inf if split else _SLOW_TAU_S
-    sig = math.hypot(slow_max, const_max, 0.0 if split else bi, 1e-4)
-    v["gyro_bias_sigma"] = sig
+    # per axis: one axis's thermal slope is no prior for another's (the vertical bias's ambient-shift term given to
+    # all three made the level biases of a land vehicle err 1.4× more); the instability is three states of its own
+    # (below) wherever the datasheet has one
+    sig = np.sqrt(np.asarray(slow, dtype=float) ** 2 + np.asarray(const, dtype=float) ** 2 + 1e-8)
+    v["gyro_bias_sigma"] = float(sig[0]) if np.all(sig == sig[0]) else _fmt(sig)
     v["gyro_bias_tau_s"] = tau
     why["gyro_bias_tau_s"] = ("random constant: the turn-on part dominates" if split else
                               f"{_SLOW_TAU_S:g} s Gauss–Markov: the slow thermal part dominates")
-    if split and bi > 0:
+    if bi > 0:
         # a model's shape carries its calibration run's instability as a function of temperature (a 4-centre curve
         # over an hour follows most of a 10 min Gauss–Markov realisation): the test run meets that one and its own
         v["gyro_bias_instability"] = bi * (math.sqrt(2) if model is not None else 1.0)
@@ -194,9 +197,10 @@ def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
                                 T[np.asarray(t_s) - float(np.asarray(t_s)[0]) <= 60.0]))
         lo, hi = min(amb), max(amb)
         delta = max(lo - start, start - hi, 0.0)
-    # a map shifted by δ °C errs by about f'·δ, mostly as an offset over the run: the constant part
-    const = np.hypot(const, curve * delta)
-    slow = cv
+    # a map shifted by δ °C errs by about f'(T)·δ, which follows the curve's slope as the run's temperature moves
+    # along it: a slow thermal part, not a turn-on constant (held as a random constant, the vertical bias of a
+    # land vehicle 1 °C from its bench ambient erred 1.9× more: 0.028 against 0.015 °/h)
+    slow = np.hypot(cv, curve * delta)
     # the residual moves with temperature (its slope), by its heating/cooling hysteresis over a one-way run
     # of the calibrated range, and by the curve's slope where the ambient is new
     hyst = np.asarray(res.get("hysteresis_dph") or [0.0] * 3, dtype=float) / max(width, 1e-6)
@@ -268,12 +272,34 @@ def _states(v, key):
     return m == "states"
 
 
+def axes_values(value, flag):
+    """A per-axis option value: a number, three numbers, or their text ('K' or 'K,K,K'), each positive and finite →
+    (3,) floats in the option's unit."""
+    from insthermal.units import parse_numbers
+
+    if isinstance(value, str):
+        try:
+            vals = parse_numbers(value)
+        except ValueError:
+            vals = []
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        vals = [float(value)]
+    else:
+        vals = list(value) if isinstance(value, tuple | list) else []
+    if len(vals) == 1:
+        vals = vals * 3
+    if len(vals) != 3 or not all(isinstance(x, int | float) and math.isfinite(x) and x > 0 for x in vals):
+        raise ValueError(f"{flag} must be one or three positive numbers (x, y, z), got {value!r}")
+    return tuple(float(x) for x in vals)
+
+
 def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=False, tilt_sigma_deg=0.005,
                            heading_sigma_deg=0.05):
     """The :class:`~insthermal.ekfconfig.EKFConfig` of a values dict (:func:`filter_values`, edge units)."""
     from insthermal.ekf import EKFConfig
 
-    for k in ("gyro_arw", "accel_vrw", "gyro_bias_sigma", "accel_bias_sigma", "init_pos_sigma", "init_vel_sigma",
+    sg = axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma")
+    for k in ("gyro_arw", "accel_vrw", "accel_bias_sigma", "init_pos_sigma", "init_vel_sigma",
               "accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_sf_sigma", "gyro_misalignment_sigma"):
         _positive(v[k], "--" + k.replace("_", "-"))
     if not (isinstance(v["gyro_bias_tau_s"], int | float) and v["gyro_bias_tau_s"] > 0):
@@ -305,7 +331,7 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
                      misalignment_states=misalignment_states,
                      gyro_misalignment_sigma=v["gyro_misalignment_sigma"] * 1e-6,
                      gyro_arw=v["gyro_arw"] * ARW_DPSH_TO_RPSS, accel_vrw=v["accel_vrw"] * VRW_MPSSH_TO_MPSS,
-                     gyro_bias_sigma=(v["gyro_bias_sigma"] * DPH_TO_RPS,) * 3,
+                     gyro_bias_sigma=tuple(x * DPH_TO_RPS for x in sg),
                      gyro_bias_tau_s=(v["gyro_bias_tau_s"],) * 3,
                      accel_bias_sigma=(v["accel_bias_sigma"] * UG_TO_MPS2,) * 3, pos_sigma_m=v["init_pos_sigma"],
                      vel_sigma_mps=v["init_vel_sigma"],
@@ -339,7 +365,9 @@ def alignment_sigmas_deg(v, lat_rad):
     from insthermal.earth import OMEGA_IE
 
     tilt = math.degrees(v["accel_bias_sigma"] * UG_TO_MPS2 / 9.8)
-    head = math.degrees(min(math.pi, v["gyro_bias_sigma"] * DPH_TO_RPS / (OMEGA_IE * max(math.cos(lat_rad), 1e-3))))
+    # the east bias sets the gyrocompass's heading error: the largest horizontal axis's σ bounds it
+    eps = max(axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma")[:2]) * DPH_TO_RPS
+    head = math.degrees(min(math.pi, eps / (OMEGA_IE * max(math.cos(lat_rad), 1e-3))))
     # no alignment is better than a micro-degree (a vanishing bias σ would make the initial covariance singular)
     return max(tilt, 1e-6), max(head, 1e-6)
 

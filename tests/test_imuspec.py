@@ -11,7 +11,7 @@ from insthermal.cli import main
 from insthermal.imuspec import load_imu_spec, mounting_matrix, parse_imu_spec, shipped_imus
 from insthermal.model import ThermalBiasModel
 from insthermal.records import ThermalRecord
-from insthermal.tuning import DEFAULTS, filter_values, nav_config
+from insthermal.tuning import DEFAULTS, axes_values, filter_values, nav_config
 from insthermal.units import DPH_TO_RPS
 
 
@@ -130,18 +130,22 @@ def test_filter_values_follow_the_datasheet_and_the_model():
     m = ThermalBiasModel().fit(rec, reference_rate=np.zeros(3))
     v, why = filter_values(spec, m, rec.temp_c, rec.t_s)
     misfit = np.sqrt(np.maximum(np.square(m.residual_["cv_rms_dph"]) - 0.005**2, 0.0))
-    assert v["gyro_bias_sigma"] == pytest.approx(math.hypot(math.sqrt(2) * 0.01, misfit.max(), 1e-4), rel=1e-9)
+    # per axis: one axis's misfit is no prior for another's
+    assert axes_values(v["gyro_bias_sigma"], "s") == pytest.approx(np.sqrt(2 * 0.01**2 + misfit**2 + 1e-8), rel=1e-5)
     # and the instability × √2: the model's shape carries the calibration run's realisation, the run has its own
     assert math.isinf(v["gyro_bias_tau_s"]) and v["gyro_bias_instability"] == pytest.approx(0.005 * math.sqrt(2))
     assert v["gyro_bias_instability_model"] == "states"
     assert v["gyro_temp_coeff_extrapolated"] == "0.08,0.08,0.08"
-    # a record starting 5 °C above the calibration ambient: the curve slope × 5 °C joins the misfit
+    # a record starting 5 °C above the calibration ambient: the map errs by f'(T)·5 °C, which moves as the run's
+    # temperature moves along the curve — a slow part beside the misfit, and the state a 30 min Gauss–Markov one
     hot = _record(lambda T: 0.02 * (T - 20) ** 1.5, T0=25.0)
-    v5, _ = filter_values(spec, m, hot.temp_c, hot.t_s)
-    const = np.hypot(math.sqrt(2) * 0.01, np.asarray(m.residual_["curve_slope_dph_per_c"]) * (25.0 - 20.0))
-    assert v5["gyro_bias_sigma"] == pytest.approx(math.hypot(const.max(), misfit.max(), 1e-4), rel=1e-3)
-    assert math.isinf(v5["gyro_bias_tau_s"])  # an offset: a random constant with the temperature-driven walk
-    assert v5["gyro_bias_sigma"] > 3 * v["gyro_bias_sigma"]
+    v5, why5 = filter_values(spec, m, hot.temp_c, hot.t_s)
+    slow = np.hypot(misfit, np.asarray(m.residual_["curve_slope_dph_per_c"]) * (25.0 - 20.0))
+    assert axes_values(v5["gyro_bias_sigma"], "s") == pytest.approx(np.sqrt(2 * 0.01**2 + slow**2 + 1e-8), rel=1e-3)
+    assert v5["gyro_bias_tau_s"] == 1800.0 and "slow thermal part" in why5["gyro_bias_tau_s"]
+    assert min(axes_values(v5["gyro_bias_sigma"], "s")) > 3 * max(axes_values(v["gyro_bias_sigma"], "s"))
+    # the instability stays three states of its own beside the Gauss–Markov residual
+    assert v5["gyro_bias_instability_model"] == "states"
     assert set(v) <= set(DEFAULTS)
 
 
@@ -160,7 +164,18 @@ def test_the_api_and_the_command_line_build_the_same_filter(tmp_path, capsys):
     rec = read_nav_csv(p)
     cfg = nav_config("tactical-fog", rec, overrides={"gyro_arw": 0.1}, init_llh=(math.radians(40), 0.0, 0.0))
     assert cfg.ekf.gyro_arw == pytest.approx(0.1 * math.radians(1) / 60)
-    assert cfg.ekf.gyro_bias_sigma[0] == pytest.approx(s["tuning"]["values"]["gyro_bias_sigma"] * DPH_TO_RPS)
+    assert cfg.ekf.gyro_bias_sigma == pytest.approx(np.array(axes_values(s["tuning"]["values"]["gyro_bias_sigma"], "s"))
+                                                    * DPH_TO_RPS)
+    # --gyro-bias-sigma takes one value or x,y,z; anything else is refused by name
+    assert main(["navigate", str(p), "--imu", "tactical-fog", "--init-llh", "40,116,0", "--zupt", "all",
+                 "--align-s", "60", "--gyro-bias-sigma", "1,2,3", "-o", str(tmp_path / "axes")]) == 0
+    s3 = json.loads((tmp_path / "axes" / "summary.json").read_text())
+    assert s3["tuning"]["values"]["gyro_bias_sigma"] == "1,2,3"
+    for bad in ("1,2", "1,-2,3", "nan", "x"):
+        assert main(["navigate", str(p), "--imu", "tactical-fog", "--init-llh", "40,116,0", "--zupt", "all",
+                     "--gyro-bias-sigma", bad, "-o", str(tmp_path / "bad")]) == 2
+        assert "--gyro-bias-sigma must be one or three positive numbers" in capsys.readouterr().err
+        assert not (tmp_path / "bad").exists()
     # the datasheet's accelerometer temperature coefficient: the prior σ of three coefficient states, not a walk
     assert cfg.accel_bias_temp_coeff is None and cfg.ekf.accel_temp_coeff_sigma[0] == pytest.approx(40.0 * 9.80665e-6)
     assert s["tuning"]["values"]["accel_temp_coeff_model"] == "states"
