@@ -141,6 +141,45 @@ def check_field_run(bench, temp_c=None, bin_c=0.25, name="field run"):
                                      f"than three {bin_c:g} °C bins: it cannot teach the model a shape")
 
 
+def _recalibrated_residual(bench, runs, field_sig):
+    """What the filter must cover with a recalibrated curve: the bench fit's figures per axis (its curve slope,
+    hysteresis, rate coefficient), a misfit no smaller than the field runs' own σ (the curve now follows their
+    smoothed estimates, which are known to that), and their ambients added to the bench's — the map has seen them.
+
+    Parameters
+    ----------
+    bench : dict or None
+        The bench model's ``residual_`` (per axis; NaN where an axis measured nothing).
+    runs : list of FieldSamples
+    field_sig : list of ndarray, shape (3,)
+        Each run's median smoothed σ, rad/s.
+    """
+    from insthermal.residual import _RESIDUAL_VECTORS
+
+    sig = np.min(np.array(field_sig), axis=0) / DPH_TO_RPS
+    starts = [float(np.median(fs.temp_c[fs.t_s - fs.t_s[0] <= 60.0])) for fs in runs]
+    b = bench or {}
+
+    def vec(k):
+        v = np.asarray(b.get(k, [0.0] * 3) if b.get(k) is not None else [0.0] * 3, dtype=float)
+        return np.nan_to_num(v, nan=0.0)
+
+    out = {"validation": f"{b.get('validation', 'bench: nothing measured')}; recalibrated by {len(runs)} field "
+                         f"run(s), misfit at least their σ",
+           "ambients_c": sorted({round(float(a), 2) for a in list(b.get("ambients_c", [])) + starts}),
+           "held_out_blocks": int(b.get("held_out_blocks", 0)), "rate_separable": bool(b.get("rate_separable"))}
+    for k in _RESIDUAL_VECTORS:
+        v = vec(k)
+        if k in ("cv_rms_dph", "cv_rms_rate_removed_dph"):
+            v = np.hypot(v, sig)
+        out[k] = v.tolist()
+    out["hysteresis_dph"] = vec("hysteresis_dph").tolist() if b.get("hysteresis_dph") is not None else None
+    if "edge_slope_dph_per_c" in b:
+        out["edge_slope_dph_per_c"] = [np.nan_to_num(np.asarray(e, dtype=float), nan=0.0).tolist()
+                                       for e in b["edge_slope_dph_per_c"]]
+    return out
+
+
 def _axis_models(model):
     from insthermal.selection import SelectedModel
 
@@ -254,6 +293,8 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
         d = (k_prev * d_prior + np.sum(d_runs, axis=0)) / (k_prev + len(d_runs))
         for i in range(3):
             new.nets_[i].bias_ += d[i] / new.y_half_[i]
+    if new is not None:
+        new.residual_ = _recalibrated_residual(SelectedModel(models, report).residual_, runs, field_sig)
     out = [new if observed[i] else models[i] for i in range(3)]
     hist = list(prev.get("field_runs", []))
     for fs, (a, b), s in zip(runs, span, field_sig, strict=True):

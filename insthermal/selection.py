@@ -18,6 +18,7 @@ affine tail is made by validation too.
 from __future__ import annotations
 
 import json
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -138,6 +139,53 @@ class SelectedModel:
     @property
     def x_hi_(self):
         return np.array([max(m.x_hi_[0] for m in self.models if m is not None)]) if self._any else np.array([np.nan])
+
+    @property
+    def reference_(self):
+        """'given' where every axis's model was fitted against a known reference rate, else 'run-mean'."""
+        refs = {getattr(m, "reference_", "run-mean") for m in self.models if m is not None}
+        return "given" if refs == {"given"} else "run-mean"
+
+    @property
+    def residual_(self):
+        """What each axis's fit measured of its own error (:attr:`ThermalBiasModel.residual_`), axis by axis.
+
+        A vector field takes axis i from axis i's model; an axis with no model, or whose model measured nothing,
+        is NaN there (the filter then covers that axis from the datasheet, as without a model). The calibration
+        ambients are the union over the axes, and per axis in ``axis_ambients_c`` (a recalibrated axis has seen
+        its field runs' ambients, a kept one has not). None where no axis measured anything.
+        """
+        from insthermal.residual import _RESIDUAL_VECTORS
+
+        reps = [None if m is None else getattr(m, "residual_", None) for m in self.models]
+        reps = [r if isinstance(r, dict) and "cv_rms_dph" in r else None for r in reps]
+        if all(r is None for r in reps):
+            return None
+        got = [r for r in reps if r is not None]
+        out = {"validation": "; ".join(dict.fromkeys(r["validation"] for r in got)),
+               "axis_ambients_c": [list(r.get("ambients_c", [])) if r is not None else [] for r in reps],
+               "held_out_blocks": min(int(r.get("held_out_blocks", 0)) for r in got),
+               "rate_separable": all(bool(r.get("rate_separable", False)) for r in got)}
+        out["ambients_c"] = sorted({float(a) for amb in out["axis_ambients_c"] for a in amb})
+
+        def axis(r, i, k):
+            if r is None:
+                return math.nan
+            v = r.get(k)
+            if v is None and k == "cv_rms_rate_removed_dph":
+                v = r["cv_rms_dph"]  # not separable on this axis: nothing was removed
+            return 0.0 if v is None else float(v[i])
+
+        for k in _RESIDUAL_VECTORS + ("hysteresis_dph",):
+            if any(k in r and r[k] is not None for r in got):
+                out[k] = [axis(r, i, k) for i, r in enumerate(reps)]
+        if any("edge_slope_dph_per_c" in r for r in got):
+            def edge(r, e, i):
+                ok = r is not None and "edge_slope_dph_per_c" in r
+                return float(r["edge_slope_dph_per_c"][e][i]) if ok else math.nan
+
+            out["edge_slope_dph_per_c"] = [[edge(r, e, i) for i, r in enumerate(reps)] for e in (0, 1)]
+        return out
 
     @property
     def train_nmse_(self):

@@ -55,6 +55,7 @@ GYROCOMPASS_LIMIT_DEG = 10.0
 north: a heading must be given (``--init-heading``)."""
 
 _SLOW_TAU_S = 1800.0  # the Gauss–Markov time of a misfit-dominated residual state
+_DATASHEET_T_C = 25.0  # datasheets quote the turn-on bias at room temperature
 _WARMUP_SPAN_C = 15.0  # a warm-up's span where the record has no temperature (an assumption, said so)
 
 
@@ -108,7 +109,16 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
         rate_k = None
     else:
         level_known = getattr(model, "reference_", "run-mean") == "given"
-        const = np.full(3, math.sqrt(2) * turn_on if level_known else turn_on)
+        if level_known:
+            const = np.full(3, math.sqrt(2) * turn_on)
+        else:
+            # fitted against each run's mean (no reference rate): the model's level is the calibration run's mean
+            # bias, which nothing in the file measures — its turn-on draw and its thermal bias over the calibrated
+            # range, bounded by the datasheet's coefficient × the range's distance from the temperature datasheets
+            # quote the bias at (told the turn-on alone, a parked unit's yaw erred 0.63° against a σ of 0.07°)
+            lo, hi = float(model.x_lo_[0]), float(model.x_hi_[0])
+            level = tc * max(abs(lo - _DATASHEET_T_C), abs(hi - _DATASHEET_T_C))
+            const = np.full(3, math.hypot(math.sqrt(2) * turn_on, level))
         if res is None:
             # a model that does not say how wrong it is is trusted no more than the datasheet
             slow = np.full(3, tc * (span if span is not None else _WARMUP_SPAN_C))
@@ -118,6 +128,14 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
             why["gyro_temp_coeff"] = "the model has no measured residual: spec bias_temp_coeff"
         else:
             const, slow, walk, rate_k = _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why)
+            # an axis the model leaves uncompensated, or whose fit measured nothing, is covered as without a model
+            bare = ~(np.isfinite(slow) & np.isfinite(walk))
+            if bare.any():
+                const = np.where(bare, turn_on, const)
+                slow = np.where(bare, 0.0 if span is not None else tc * _WARMUP_SPAN_C, slow)
+                walk = np.where(bare, tc, walk)
+                why["gyro_bias_sigma"] += (f"; axis {', '.join(a for a, b in zip('xyz', bare, strict=True) if b)}: "
+                                           "no model or nothing measured, as without a model")
         v["gyro_temp_coeff_extrapolated"] = _fmt(np.full(3, tc))
         why["gyro_temp_coeff_extrapolated"] = "spec gyro.bias_temp_coeff_dph_per_c (outside the calibrated range)"
     slow_max, const_max = float(np.max(slow)), float(np.max(const))
@@ -183,6 +201,7 @@ def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
     # the held-out 120 s means hold the unit's in-run instability too, which the filter covers on its own
     # (attitude noise and the reported σ): the misfit is what is left of them
     rk = np.asarray(res.get("rate_coeff_dph_per_cpm", [0.0] * 3), dtype=float)
+    rk = np.nan_to_num(rk, nan=0.0)  # an axis that measured nothing has no rate coefficient of its own
     rate_k = rk if np.any(rk > 0) else None
     # with the rate term covered by its own walk, the misfit is what is left without it
     cv_key = "cv_rms_rate_removed_dph" if rate_k is not None and "cv_rms_rate_removed_dph" in res \
@@ -190,13 +209,15 @@ def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
     cv = np.sqrt(np.maximum(np.asarray(res[cv_key], dtype=float) ** 2 - bi**2, 0.0))
     curve = np.asarray(res.get("curve_slope_dph_per_c", [tc] * 3), dtype=float)
     width = float(model.x_hi_[0] - model.x_lo_[0]) if getattr(model, "x_hi_", None) is not None else 1.0
-    amb = [float(x) for x in res.get("ambients_c", [])]
-    delta = 0.0
-    if amb and T is not None and T.size:
+    # the ambients each axis's model has seen (a per-axis model: a recalibrated axis its field runs' too)
+    amb = res.get("axis_ambients_c") or [res.get("ambients_c", [])] * 3
+    delta = np.zeros(3)
+    if T is not None and T.size:
         start = float(np.median(T[: max(1, min(T.size, 60))] if t_s is None else
                                 T[np.asarray(t_s) - float(np.asarray(t_s)[0]) <= 60.0]))
-        lo, hi = min(amb), max(amb)
-        delta = max(lo - start, start - hi, 0.0)
+        for i, a in enumerate(amb):
+            if a:
+                delta[i] = max(min(a) - start, start - max(a), 0.0)
     # a map shifted by δ °C errs by about f'(T)·δ, which follows the curve's slope as the run's temperature moves
     # along it: a slow thermal part, not a turn-on constant (held as a random constant, the vertical bias of a
     # land vehicle 1 °C from its bench ambient erred 1.9× more: 0.028 against 0.015 °/h)
@@ -205,9 +226,12 @@ def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
     # of the calibrated range, and by the curve's slope where the ambient is new
     hyst = np.asarray(res.get("hysteresis_dph") or [0.0] * 3, dtype=float) / max(width, 1e-6)
     walk = np.sqrt(np.asarray(res.get("temp_slope_dph_per_c", [0.0] * 3), dtype=float) ** 2 + hyst**2
-                   + (curve * min(1.0, delta / max(width, 1e-6))) ** 2)
-    why["gyro_bias_sigma"] = (f"model: {'√2×' if level_known else ''}spec turn-on bias ⊕ cross-validated "
-                              f"residual ({res.get('validation')}) ⊕ curve slope × {delta:.2f} °C from the "
+                   + (curve * np.minimum(1.0, delta / max(width, 1e-6))) ** 2)
+    shift = f"{delta[0]:.2f}" if np.all(delta == delta[0]) else "/".join(f"{d:.2f}" for d in delta)
+    level = ("√2×spec turn-on bias" if level_known else "the model's unknown level (its calibration run's mean: "
+             f"√2×spec turn-on bias ⊕ bias_temp_coeff × the calibrated range's distance from {_DATASHEET_T_C:g} °C)")
+    why["gyro_bias_sigma"] = (f"model: {level} ⊕ cross-validated "
+                              f"residual ({res.get('validation')}) ⊕ curve slope × {shift} °C from the "
                               "calibration ambients")
     why["gyro_temp_coeff"] = "model: residual slope with temperature (+ curve slope × ambient shift / range)"
     if rate_k is not None:

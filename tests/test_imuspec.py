@@ -149,6 +149,47 @@ def test_filter_values_follow_the_datasheet_and_the_model():
     assert set(v) <= set(DEFAULTS)
 
 
+def test_a_per_axis_model_says_how_wrong_each_axis_is_and_an_axis_without_one_is_covered_as_such():
+    """``fit --select auto`` writes one model per axis (SelectedModel): what each axis's fit measured is that axis's
+    (it was not read at all: the filter was tuned as without a model, σ 1.08 °/h against 0.02–0.07). An axis the
+    selection leaves uncompensated gets the datasheet's terms, as without a model."""
+    from insthermal.selection import SelectedModel
+
+    spec = load_imu_spec("navigation-fog")
+    rec = _record(lambda T: 0.02 * (T - 20) ** 1.5)
+    kink = _record(lambda T: 0.5 * np.maximum(T - 30.0, 0.0) ** 0.5, seed=1)
+    a = ThermalBiasModel().fit(rec, reference_rate=np.zeros(3))
+    b = ThermalBiasModel().fit(kink, reference_rate=np.zeros(3))
+    sel = SelectedModel([a, b, None], {})
+    r = sel.residual_
+    assert r["cv_rms_dph"][:2] == [a.residual_["cv_rms_dph"][0], b.residual_["cv_rms_dph"][1]]
+    assert math.isnan(r["cv_rms_dph"][2]) and sel.reference_ == "given"
+    v, why = filter_values(spec, sel, rec.temp_c, rec.t_s)
+    sig = axes_values(v["gyro_bias_sigma"], "s")
+    misfit = np.sqrt(np.maximum(np.square(r["cv_rms_dph"][:2]) - 0.005**2, 0.0))
+    assert sig[:2] == pytest.approx(np.sqrt(2 * 0.01**2 + misfit**2 + 1e-8), rel=1e-5)
+    # z: no model: the turn-on bias, and the datasheet coefficient as its walk
+    assert sig[2] == pytest.approx(math.hypot(0.01, 1e-4), rel=1e-5) and "axis z: no model" in why["gyro_bias_sigma"]
+    assert [float(x) for x in v["gyro_temp_coeff"].split(",")][2] == 0.08
+
+
+def test_a_model_fitted_against_each_runs_mean_leaves_its_level_to_the_filter():
+    """Without a reference rate (``fit`` without ``--earth-rate``: the default) the model's level is the calibration
+    run's mean bias, which the file does not measure: the residual state's constant is bounded by √2×turn-on ⊕ the
+    datasheet coefficient × the calibrated range's distance from 25 °C (told the turn-on alone, a parked unit's yaw
+    erred 0.63° against its σ of 0.07°)."""
+    spec = load_imu_spec("navigation-fog")
+    rec = _record(lambda T: 0.02 * (T - 20) ** 1.5)
+    m = ThermalBiasModel().fit(rec)
+    assert m.reference_ == "run-mean"
+    v, why = filter_values(spec, m, rec.temp_c, rec.t_s)
+    level = 0.08 * max(abs(m.x_lo_[0] - 25.0), abs(m.x_hi_[0] - 25.0))
+    misfit = np.sqrt(np.maximum(np.square(m.residual_["cv_rms_dph"]) - 0.005**2, 0.0))
+    assert axes_values(v["gyro_bias_sigma"], "s") == pytest.approx(
+        np.sqrt(2 * 0.01**2 + level**2 + misfit**2 + 1e-8), rel=1e-5)
+    assert math.isinf(v["gyro_bias_tau_s"]) and "unknown level" in why["gyro_bias_sigma"]
+
+
 def test_the_api_and_the_command_line_build_the_same_filter(tmp_path, capsys):
     import json
 

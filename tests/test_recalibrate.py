@@ -45,6 +45,36 @@ def test_one_field_run_lifts_the_drift_reduction(land):
     assert prov["field_runs"][0]["temperature_c"][1] > 35.0
 
 
+def test_a_recalibrated_model_has_seen_its_field_runs_ambient(land, tmp_path):
+    """What a recalibrated axis tells the filter: the bench's figures, a misfit no smaller than the field run's own
+    σ, and the field run's ambient among those it has seen (a run there is no longer 5 °C from its calibration); a
+    kept axis has seen the bench alone. The per-axis model's file keeps it."""
+    from insthermal.tuning import filter_values
+
+    m, bench = land.rbf["model"], land.rbf["bench_model"]
+    r, rb = m.residual_, bench.residual_
+    field = land.records["field_runs"][0]["imu"]
+    start = float(np.median(field.temp_c[field.t_s - field.t_s[0] <= 60.0]))
+    for i, ax in enumerate("xyz"):
+        seen = r["axis_ambients_c"][i]
+        if m.report["axes"][ax]["recalibrated"]:
+            assert min(abs(np.array(seen) - start)) < 0.5
+            assert min(seen) == pytest.approx(min(rb["ambients_c"]), abs=0.01)
+            assert r["cv_rms_dph"][i] >= rb["cv_rms_dph"][i]
+        else:
+            assert seen == rb["ambients_c"]
+    p = tmp_path / "m.json"
+    m.save(p)
+    assert load_model(p).residual_ == r
+    # the test run, at the field run's ambient: no ambient shift on a recalibrated axis, 5 °C on a kept one
+    rec = land.records["imu"]
+    _, why = filter_values(sc.scenario_datasheet(land.scenario, sc.imu_spec(land.scenario)), m, rec.temp_c, rec.t_s)
+    shifts = why["gyro_bias_sigma"].split("curve slope × ")[1].split(" °C")[0].split("/")
+    for i, ax in enumerate("xyz"):
+        d = float(shifts[i] if len(shifts) == 3 else shifts[0])
+        assert (d < 0.5) == m.report["axes"][ax]["recalibrated"], (ax, d)
+
+
 def test_with_5_hz_fixes_one_field_run_meets_both_targets_on_every_axis():
     """The same field run with GNSS at 5 Hz (five times the velocity fixes): ≥ 2× the bench's drift reduction
     and ≥ 10× against none on every axis, z included (30 / 35 / 15× against the bench's 3.1 / 2.8 / 2.7×;
