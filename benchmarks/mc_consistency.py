@@ -9,7 +9,8 @@ trajectory and the temperature history are the same in all of them: the model's 
 deterministic error repeated 20 times, which no average over seeds removes. The run with the thermal law
 switched off (``imu.thermal = false``) shows the filter on errors that are random across seeds.
 
-Run: ``python benchmarks/mc_consistency.py [--runs 20] [--duration 3600]``.
+Run: ``python benchmarks/mc_consistency.py [--runs 20] [--duration 3600] [--tuning scenario|specification]``
+(``scenario``, the simulator's reference rules, gives the figures on the consistency page's analysis).
 """
 
 import argparse
@@ -45,11 +46,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--duration", type=float, default=3600.0)
+    ap.add_argument("--tuning", choices=("scenario", "specification"), default="scenario",
+                    help="the filter's tuning (ekf.tuning): the reference rules the page's analysis used, or the "
+                         "default a user's path has")
     a = ap.parse_args()
     for label, over in (("full error model (noise, scale factor, misalignment, thermal)", ()),
                         ("thermal law off (imu.thermal = false)", ("imu.thermal=false",))):
         t0 = time.perf_counter()
-        r = campaign(a.runs, a.duration, over)
+        r = campaign(a.runs, a.duration, tuple(over) + (f"ekf.tuning={a.tuning}",))
         report(label, a.runs, *r)
         print(f"  {a.runs} runs in {time.perf_counter() - t0:.0f} s")
 

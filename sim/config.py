@@ -172,9 +172,10 @@ SCHEMA = {
             "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos),
             "scale_factor_states": (bool, False, False, None),
             "misalignment_states": (bool, False, False, None),
-            # how the filter is tuned: 'scenario' (the simulator's rules, which know the thermal law) or
-            # 'specification' (what a user has: the unit's datasheet and the model file, insthermal.tuning)
-            "tuning": (str, False, "scenario", lambda v: v in ("scenario", "specification"))},
+            # how the filter is tuned: 'specification' (the default: what a user has, the unit's datasheet and the
+            # model file, insthermal.tuning) or 'scenario' (the simulator's rules, which read the true thermal law:
+            # a reference to compare against)
+            "tuning": (str, False, "specification", lambda v: v in ("scenario", "specification"))},
 }
 _OPTIONAL_SECTIONS = {"ekf"}
 # keys where +inf means something (a random constant)
@@ -325,6 +326,14 @@ def parse_scenario(d, name="scenario"):
                             "(trajectory.kind = 'manoeuvre')")
     if filt and out["aiding"]["kind"] == "none" and not body:
         raise ScenarioError(f"{name}: variants {filt} need a filter but aiding.kind = 'none'")
+    e = out["ekf"]
+    rules = [k for k in ("residual_sigma_dph", "bias_tau_s") if e[k] is not None] + \
+        (["rate_sigma_dph_per_cpm"] if e["rate_sigma_dph_per_cpm"] > 0 else [])
+    if rules and e["tuning"] == "specification":
+        # the user's path has no such knob: every number comes from the datasheet and the model file
+        raise ScenarioError(f"{name}: ekf.{', ekf.'.join(rules)} set the simulator's own rules and apply to "
+                            "ekf.tuning = 'scenario' only; with 'specification' (the default) the filter is tuned "
+                            "from the unit's datasheet and the model file")
     if out["trajectory"]["kind"] == "manoeuvre" and out["aiding"]["kind"] == "zupt":
         raise ScenarioError(f"{name}: aiding.kind = 'zupt' needs a static trajectory")
     if out["thermal"]["profile"] == "chamber" and out["thermal"]["low_c"] >= out["thermal"]["high_c"]:

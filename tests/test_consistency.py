@@ -68,7 +68,8 @@ def test_a_world_of_random_errors_tuned_from_its_datasheet_is_consistent_both_wa
 @pytest.mark.parametrize("ambient", ["thermal.ambient_c=30", "thermal.ambient_c=10;calibration.ambient_c=30"])
 def test_land_vehicle_away_from_the_calibration_ambient_is_never_over_confident(ambient):
     """The bench model used 10 °C (20 °C) from its calibration ambient: the map from sensor temperature to
-    bias has shifted (``residual_fraction``), and a run at 10 °C starts 20 °C below the model's range, where
+    bias has shifted (the model file's ambients against the run's start), and a run at 10 °C starts 20 °C below
+    the model's range, where
     the clamped model leaves the whole slope times that distance. Told 10 % and the prior of the calibration
     ambient, the filter was over-confident: bias ANEES under its upper band on 64 % of the epochs at 30 °C,
     mean 5.9 at 10 °C."""
@@ -108,16 +109,29 @@ def test_static_zupt_at_the_imu_rate_is_consistent():
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
+def test_chamber_cycle_tuned_from_the_datasheet_and_the_model_is_never_over_confident():
+    """The shipped chamber scenario (navigation grade, −20 → +60 °C ambient at 1 °C/min, ZUPT at 1 Hz, the RBF from
+    a 4 h cycle), 2 h, tuned as a user is (the default, ``ekf.tuning = "specification"``): attitude and bias under
+    their upper bound on every epoch (100 % / 100 %). The simulator's own rules, which read the true thermal law,
+    are over-confident here: 56 % / 81 %, heading RMS(e/σ) 1.71 (``benchmarks/spec_consistency.py``)."""
+    anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0)
+    _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
+
+
 def test_tactical_chamber_cycle_with_zupt_is_consistent():
     """A tactical-grade unit (1 °/h turn-on, 0.5 °/h instability, 500 ppm) through 2 h of the chamber cycle
-    (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle.
+    (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle, with
+    the simulator's rules (``ekf.tuning = "scenario"``: they know the thermal law).
 
     The heading is observed only by gyrocompassing over hours, so the bias state is a random constant with the
     temperature-driven walk and the instability is attitude noise (``bias_tau_s = inf`` in the scenario): with
     a Gauss–Markov state the heading reached RMS(e/σ) ≈ 2 and ANEES under its upper band on half the epochs.
+    Tuned from the datasheet and the model file this case is not yet met (attitude under its bound on 89 % of the
+    epochs, bias 93 %: the east bias at the hot soak moves by the heating/cooling hysteresis while the record's
+    temperature stands still; docs/validation/consistency.md).
     """
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0,
-                                                   over=("imu.grade=tactical",))
+                                                   over=("imu.grade=tactical", "ekf.tuning=scenario"))
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
@@ -128,7 +142,7 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     attitude noise instead of estimated, the tilt stopped at the b/g floor, 0.086′, above rbf's 0.064′).
 
     The bias error after 10 minutes: x, y within 5× the 0.005 °/h instability; z not, and the filter says why:
-    the turns observe the vertical bias only to σ_z ≈ 8× the instability, and the error is inside it.
+    the turns observe the vertical bias only to σ_z ≈ 11× the instability, and the error is inside it.
     """
     res = run_scenario(load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=20))
     s = res.summary()
@@ -148,11 +162,12 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
 
     sol = best.solution
     names = sol.state_names
-    assert names[-6:] == ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
+    j = names.index("gyro_mis_xy")
+    assert names[j:j + 6] == ("gyro_mis_xy", "gyro_mis_xz", "gyro_mis_yx", "gyro_mis_yz", "gyro_mis_zx", "gyro_mis_zy")
     scn = res.scenario
     M = ImuErrorModel(imu_spec(scn), seed=scn["run"]["seed"], noise=True, thermal=True).constants["g_M"]
     true = np.array([M[0, 1], M[0, 2], M[1, 0], M[1, 2], M[2, 0], M[2, 1]])
-    sig, prior = sol.sigma[-1, -6:], sol.sigma[0, -6:]
+    sig, prior = sol.sigma[-1, j:j + 6], sol.sigma[0, j:j + 6]
     for k in (1, 3):  # m_xz, m_yz
         assert sig[k] < 0.5 * prior[k] and abs(sol.gyro_misalignment[-1, k] - true[k]) < 3 * sig[k], (k, sig, true)
     assert np.all(sig[[0, 2, 4, 5]] > 0.9 * prior[[0, 2, 4, 5]])

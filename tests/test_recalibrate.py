@@ -140,7 +140,10 @@ def test_static_field_run_does_no_harm(heading_sigma_deg):
     T = np.linspace(20, 40, 50)
     for i in kept:  # a kept axis is the bench model itself: the same numbers
         np.testing.assert_array_equal(m.predict(T)[:, i], b.predict(T)[:, i])
-    assert m.report["axes"]["y"]["recalibrated"] and red[1] >= 2 * bench[1], (red, bench)
+    if heading_sigma_deg < 1.0:
+        assert m.report["axes"]["y"]["recalibrated"] and red[1] >= 2 * bench[1], (red, bench)
+    else:
+        assert not m.report["axes"]["y"]["recalibrated"] and "prior spread" in m.report["axes"]["y"]["why"]
 
 
 def test_an_inconsistent_field_run_is_refused():
@@ -148,7 +151,7 @@ def test_an_inconsistent_field_run_is_refused():
     spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
     models, _ = sc.calibrate(scn)
     traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 77)
-    cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, smooth=True)
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", models["rbf"], init, record=record, smooth=True)
     # tell the filter its fixes are 10× better than they are
     import dataclasses
 
@@ -222,9 +225,9 @@ def test_cli_navigate_recalibrate(tmp_path):
     assert change > 0.01 * 4.848e-6 and np.abs(shell_m - sim_m).max() < 1e-3 * change
     line = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
     args = line.split()[1:] + ["--recalibrate", "field.json"]
-    # the bench model runs 5 °C off its calibration ambient: tell the filter it leaves a third of the drift
-    i = args.index("--gyro-temp-coeff")
-    args[i + 1] = ",".join(repr(3.5 * float(x)) for x in args[i + 1].split(","))
+    # the user's line (--imu imu.toml -m model_rbf_bench.json): the model file tells the filter it runs 5 °C off its
+    # calibration ambient, no option says so
+    assert "--imu" in args and "--gyro-temp-coeff" not in args
     r = subprocess.run(exe + args, cwd=rec, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "recalibration x: updated" in r.stdout
@@ -295,8 +298,9 @@ def test_outside_the_calibrated_range_the_filter_is_told_the_whole_slope():
     models, _ = sc.calibrate(scn)
     m = models["rbf"]
     traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 5)
-    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init)
-    assert np.all(np.asarray(cfg.gyro_bias_temp_coeff_extrapolated) > 5 * np.asarray(cfg.gyro_bias_temp_coeff))
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init, record=record)
+    # the datasheet's whole slope outside, the model's residual slope inside (3.5–14× smaller here)
+    assert np.all(np.asarray(cfg.gyro_bias_temp_coeff_extrapolated) > 3 * np.asarray(cfg.gyro_bias_temp_coeff))
     told = navigate(record, aids, m, cfg)
     blind = navigate(record, aids, m, dataclasses.replace(cfg, gyro_bias_temp_coeff_extrapolated=None))
     T = np.interp(told.t_s, record.t_s, record.temp_c)
@@ -321,7 +325,7 @@ def test_a_run_starting_outside_the_calibrated_range_starts_with_that_residual()
     cold = dataclasses.replace(record, temp_c=record.temp_c - 12.0)
     d = float(m.x_lo_[0]) - float(np.median(cold.temp_c[:100]))
     assert d > 5.0
-    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init)
+    cfg = sc.variant_config(scn, spec, "rbf+ekf", m, init, record=record)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         nav = navigate(cold, aids, m, cfg)
@@ -347,7 +351,7 @@ def test_a_long_run_smooths_through_temporary_files(tmp_path, monkeypatch):
     spec, tp = sc.imu_spec(scn), sc.thermal_params(scn)
     m = sc.calibrate(scn)[0]["rbf"]
     traj, sol, reading, record, truth, aids, init = sc._world(scn, spec, tp, 9)
-    cfg = dataclasses.replace(sc.variant_config(scn, spec, "rbf+ekf", m, init, smooth=True),
+    cfg = dataclasses.replace(sc.variant_config(scn, spec, "rbf+ekf", m, init, record=record, smooth=True),
                               gyro_bias_psd=lambda t, rate, extrapolated: np.zeros(3))
     monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setattr(tempfile, "tempdir", None)

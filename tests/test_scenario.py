@@ -70,7 +70,7 @@ def _ideal(**over):
 def test_closed_form_gyrocompass_heading_through_scenario_api():
     scn = _ideal(run={"duration_s": 5400.0, "imu_rate_hz": 20.0}, imu={"gyro_bias_dph": [0.0, 0.01, 0.0]},
                  compensation={"variants": ["none", "ekf"]},
-                 ekf={"bias_tau_s": 1e7, "initial_heading_sigma_deg": 1.0})
+                 ekf={"initial_heading_sigma_deg": 1.0})
     s = run_scenario(scn).summary()
     # ZUPT filter: heading settles at ε_E / (Ω_ie cos L) = 2.98′ at 40° for 0.01 °/h
     assert abs(s["ekf"]["attitude_error_deg"]["yaw"]["final"]) * 60 == pytest.approx(2.98, rel=0.08)
@@ -99,6 +99,9 @@ def test_closed_form_vertical_gyro_drift_through_scenario_api():
     (lambda c: c["compensation"].update(variants=["none", "kalman"]), r"compensation\.variants"),
     (lambda c: c["aiding"].update(kind="none"), r"need a filter but aiding\.kind = 'none'"),
     (lambda c: c["imu"].update(gyro_bias_dph=[1, 2]), r"imu\.gyro_bias_dph"),
+    # a knob of the simulator's own rules is not silently ignored by the user's path (the default)
+    (lambda c: c.update(ekf={"bias_tau_s": 1e7}), r"ekf\.bias_tau_s set the simulator's own rules and apply to "
+                                                   r"ekf\.tuning = 'scenario' only"),
 ])
 def test_bad_scenarios_fail_before_running(mutate, message):
     cfg = {k: dict(v) for k, v in load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml").cfg.items()}
@@ -168,12 +171,17 @@ def test_land_vehicle_with_position_fixes():
 
 
 def test_thermal_chamber_needs_the_rate_input():
+    """Through the chamber cycle the temperature-only model leaves the rate (Shupe) term: the rate input reduces
+    the drift 27–147× where the temperature alone gives 1.6–7.8×, and the heading follows. Tuned from the datasheet
+    and the model file, rbf-rate+ekf's yaw is 2.9′ against rbf+ekf's 9.0′ (the simulator's rules, which read the
+    true law and cover 10× more of the residual's change, gave 0.88′ against 9.4′: a filter tuned from what the
+    rate model measured of itself follows the east residual's slow change less)."""
     scn = load_scenario(SCENARIO_DIR / "thermal_chamber.toml").shortened(duration_s=7200.0, calibration_s=14400.0,
                                                                           imu_rate_hz=10)
     s = run_scenario(scn).summary()
     rate_red, temp_red = s["rbf"]["rate_input"]["drift_reduction"], s["rbf"]["drift_reduction"]
     assert all(rate_red[a] > 3 * temp_red[a] for a in "xyz")
-    assert 5 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf")
+    assert 2.5 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf")
     assert _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf") / 5
 
 

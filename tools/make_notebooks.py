@@ -241,7 +241,8 @@ from sim.scenario import SCENARIO_DIR, load_scenario, run_scenario, with_overrid
 
 base = load_scenario(SCENARIO_DIR / "land_vehicle_gnss.toml").shortened(imu_rate_hz=10 if FAST else 20)
 if FAST:
-    base = base.shortened(duration_s=1800.0, calibration_s=3600.0)
+    # the field run's hour at 10 Hz (half an hour learnt x 1.9× the bench's reduction, short of the 2× checked)
+    base = base.shortened(calibration_s=3600.0)
 bench_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0"]))
 field_run = run_scenario(with_overrides(base, ["thermal.ambient_c=25.0", "calibration.field_runs=1"]))
 sb, sf = bench_run.summary(), field_run.summary()
