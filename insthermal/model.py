@@ -14,6 +14,7 @@ offset per run (turn-on bias differs between runs, the thermal shape repeats).
 
 from __future__ import annotations
 
+import copy
 import datetime as _dt
 import json
 import math
@@ -478,9 +479,10 @@ class ThermalBiasModel:
             "axes": [{"axis": a, "enabled": bool(self.enabled_[a]), "network": self.nets_[a].to_dict()}
                      for a in range(3)],
             "metrics": {"train_nmse": self.train_nmse_.tolist(), "downweighted": self.downweighted_.tolist()},
-            "selection": getattr(self, "selection_", None),
-            "residual": getattr(self, "residual_", None),
-            "provenance": self.provenance_,
+            # copies: editing the dict must not edit the model
+            "selection": copy.deepcopy(getattr(self, "selection_", None)),
+            "residual": copy.deepcopy(getattr(self, "residual_", None)),
+            "provenance": copy.deepcopy(self.provenance_),
         }
 
     def save(self, path):

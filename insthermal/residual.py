@@ -280,6 +280,9 @@ def _check_residual(r, where):
     if not (isinstance(a, list) and all(isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
                                         and -100 < x < 200 for x in a)):
         raise ValueError(f"{where}: `residual.ambients_c` must be a list of temperatures in °C, got {a!r}")
+    hb = r.get("held_out_blocks", 0)
+    if not (isinstance(hb, int) and not isinstance(hb, bool) and 0 <= hb < 10**9):
+        raise ValueError(f"{where}: `residual.held_out_blocks` must be a whole number of blocks, got {hb!r}")
     if not isinstance(r.get("rate_separable", False), bool):
         raise ValueError(f"{where}: `residual.rate_separable` must be true or false")
     if not isinstance(r.get("validation", ""), str):

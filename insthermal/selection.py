@@ -17,6 +17,7 @@ affine tail is made by validation too.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import warnings
@@ -231,7 +232,7 @@ class SelectedModel:
         return g - self.predict(temp_c, t_s, temp_rate_cps, gyro_unit=gyro_unit)
 
     def to_dict(self):
-        return {"format_version": 1, "kind": _KIND, "report": self.report,
+        return {"format_version": 1, "kind": _KIND, "report": copy.deepcopy(self.report),
                 "axes": [None if m is None else m.to_dict() for m in self.models]}
 
     def save(self, path):

@@ -111,6 +111,11 @@ def test_a_model_measures_its_own_noise_and_misfit():
     d["residual"]["cv_rms_dph"] = ["0.1", 0, 0]
     with pytest.raises(ValueError, match="residual.cv_rms_dph"):
         ThermalBiasModel.from_dict(d)
+    # every field the filter reads is checked by name (a count given as text was a bare int() error)
+    d = kink.to_dict()
+    d["residual"]["held_out_blocks"] = "many"
+    with pytest.raises(ValueError, match=r"residual.held_out_blocks` must be a whole number of blocks, got 'many'"):
+        ThermalBiasModel.from_dict(d)
 
 
 def test_filter_values_follow_the_datasheet_and_the_model():
