@@ -220,6 +220,9 @@ def _cmd_fit(a):
             h = r["held_out_drift_rms_dph"]
             print(f"  {ax}: {r['family']:<24} held-out drift {h['uncompensated']:.4f} → "
                   f"{(h['best'] if r['compensated'] else h['uncompensated']):.4f} deg/h  ({r['why']})")
+        # what each axis's fit measured of its own error: the filter's residual prior (as for one model)
+        for line in _residual_lines(m):
+            print(line)
         print(f"wrote {a.output}")
         return 0
     m = ThermalBiasModel(method=a.method, n_centers=a.centers, width=a.width, rho=a.rho,
@@ -373,13 +376,23 @@ def evaluate_record(m, r, window_s=60.0):
     }
 
 
+def _nan_to_null(v):
+    """A JSON-ready copy: NaN (nothing measured) as None, through lists and dicts."""
+    if isinstance(v, dict):
+        return {k: _nan_to_null(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_nan_to_null(x) for x in v]
+    return None if isinstance(v, float) and v != v else v
+
+
 def _residual_lines(m):
     """What the model measured of its own error at fit (the filter's residual prior comes from it)."""
     r = getattr(m, "residual_", None)
     if not r or "cv_rms_dph" not in r:
         why = (r or {}).get("validation", "not measured (a model file from before this was stored)")
         return [f"held-out residual: {why}"]
-    f = lambda k: "/".join(f"{x:.3g}" for x in r[k])
+    # an axis with no model (per-axis selection) measured nothing: "–"
+    f = lambda k: "/".join("–" if x != x else f"{x:.3g}" for x in r[k])
     lines = [f"held-out residual ({r['validation']}), x/y/z [deg/h]: misfit of 120 s means {f('cv_rms_dph')}, "
              f"noise {f('noise_dph')}",
              f"  moves {f('temp_slope_dph_per_c')} per °C; rate coefficient {f('rate_coeff_dph_per_cpm')} per °C/min"
@@ -398,7 +411,9 @@ def _cmd_evaluate(a):
     m = load_model(a.model)
     r = _read(a.record, a)
     rep = evaluate_record(m, r, a.window_s)
-    rep["model_residual"] = getattr(m, "residual_", None)
+    res = getattr(m, "residual_", None)
+    # JSON has no NaN: an axis that measured nothing (no model there) is null
+    rep["model_residual"] = _nan_to_null(res)
     if a.plot:
         _evaluate_plots(m, r, a.plot, a.window_s)
     if a.json:

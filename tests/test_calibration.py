@@ -134,10 +134,22 @@ def test_cli_select_auto_two_runs_evaluate_third(tmp_path, two_warmups, capsys):
     out = capsys.readouterr().out
     assert "leave-one-run-out" in out
     assert all(f"  {ax}: " in out for ax in "xyz")
+    # what each axis's fit measured of its own error, which the filter is told (as for one model)
+    assert "held-out residual (leave-one-run-out" in out and "calibration ambients" in out
     assert isinstance(load_model(model), SelectedModel)
     assert main(["evaluate", str(paths[2]), "-m", str(model), "--json", "--gyro-unit", "mdeg/s"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["extrapolated_samples"] > 0
+    assert rep["model_residual"]["cv_rms_dph"] == load_model(model).residual_["cv_rms_dph"]
+    # an axis the file leaves without a model measured nothing: null in the JSON, "–" on the console
+    d = json.loads(model.read_text())
+    d["axes"][2] = None
+    (tmp_path / "xy.json").write_text(json.dumps(d))
+    assert main(["evaluate", str(paths[2]), "-m", str(tmp_path / "xy.json"), "--json", "--gyro-unit", "mdeg/s"]) == 0
+    rep2 = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"{c} in the JSON"))
+    assert rep2["model_residual"]["cv_rms_dph"][2] is None and rep2["model_residual"]["cv_rms_dph"][0] > 0
+    assert main(["evaluate", str(paths[2]), "-m", str(tmp_path / "xy.json"), "--gyro-unit", "mdeg/s"]) == 0
+    assert "/–, noise" in capsys.readouterr().out
     for ax in "xyz":
         v = rep["axes"][ax]
         assert v["drift_std_after_dph"] < v["drift_std_before_dph"]  # no harm
