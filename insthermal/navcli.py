@@ -282,7 +282,8 @@ def _navigate_inputs(a):
                          f"({rec.dt:.6g} s) and the record's length ({float(rec.t_s[-1] - rec.t0_s):.6g} s)")
     from insthermal.screening import check_nav_units
 
-    check_nav_units(rec, a.gyro_unit, a.accel_unit, a.increments, None if spec is None else spec.gyro_range_dps)
+    check_nav_units(rec, a.gyro_unit, a.accel_unit, a.increments, None if spec is None else spec.gyro_range_dps,
+                    None if spec is None else spec.accel_range_g)
     if spec is not None and model is not None:
         _check_model_against_spec(model, spec, a.model, a.imu)
     if spec is not None and not spec.is_identity_mounting:

@@ -177,7 +177,7 @@ def check_plausible_rate(gyro_rps, declared_unit, name="record"):
                       "(rad/s read as deg/h?) or was the earth rate removed?", RecordWarning, stacklevel=3)
 
 
-def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_dps=None):
+def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_dps=None, accel_range_g=None):
     """Refuse a navigation record whose numbers cannot be in the declared units (both sides).
 
     A unit on the earth measures a specific force of about 1 g whatever it does (a vehicle's accelerations are a
@@ -201,15 +201,25 @@ def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_
         raise ValueError(f"{record.name}: the median specific force is {fm:.4g} m/s² ({fm / G0:.3g} g) read as "
                          f"{what}; a unit on the earth measures about {G0:.2f} m/s² — is the unit right (g ↔ m/s² is "
                          f"a factor {G0:.2f}), or are these rates read as increments?")
-    # a single sample beyond any sensor's range (the spec's, or 100 000 °/s and 1 000 g): a corrupt row
-    rng = (1.0e5 if gyro_range_dps is None else 1.5 * gyro_range_dps, 1.0e3 * G0)
-    for k, (x, top, u) in enumerate(((np.degrees(w), rng[0], "deg/s"), (f, rng[1], "m/s²"))):
+    # a single sample beyond the sensor's range (1.5 × the specification's, or any sensor's: 100 000 °/s and
+    # 1 000 g): a corrupt row, the wrong unit, or a specification that is not this unit's
+    rng = (1.0e5 if gyro_range_dps is None else 1.5 * gyro_range_dps,
+           1.0e3 * G0 if accel_range_g is None else 1.5 * accel_range_g * G0)
+    given = (gyro_range_dps is not None, accel_range_g is not None)
+    # per axis, as a range is specified (a turn about a diagonal may read √3 × one axis's range in magnitude)
+    iv = record.intervals()[:, None]
+    wa = np.degrees(np.max(np.abs(record.dtheta) / iv, axis=1))
+    fa = np.max(np.abs(record.dv) / iv, axis=1)
+    for k, (x, top, u) in enumerate(((wa, rng[0], "deg/s"), (fa, rng[1], "m/s²"))):
         over = ~(x <= top)
         if over.any():
             i = int(np.flatnonzero(over)[0])
+            whose = (f"1.5 × the specification's range ({'range_dps' if k == 0 else 'range_g'}): a corrupt row, the "
+                     "wrong unit, or a specification that is not this unit's" if given[k] else
+                     "any sensor's range: a corrupt row, or the wrong unit")
             raise ValueError(f"{record.name}: the {'gyro' if k == 0 else 'accelerometer'} sample at row {i + 2} "
                              f"(1-based, header = row 1; t = {float(record.t_s[i]):.6g} s) reads {float(x[i]):.4g} "
-                             f"{u}, beyond any sensor's range ({top:.4g} {u}): a corrupt row, or the wrong unit")
+                             f"{u}, beyond {whose.split(':')[0]} ({top:.4g} {u}):{whose.split(':', 1)[1]}")
     limit = 200.0 if gyro_range_dps is None else min(200.0, 0.5 * gyro_range_dps)
     if wm > limit:
         how = "increments (--increments)" if increments else f"--gyro-unit {gyro_unit}"

@@ -259,6 +259,37 @@ def test_navigate_refuses_a_model_no_unit_of_its_specification_could_have(tmp_pa
     assert "beyond what a unit of --imu navigation-fog can have" in err and "m.json" in err
 
 
+def test_a_record_beyond_its_specifications_range_is_refused_per_axis(tmp_path, capsys):
+    """Each axis against 1.5 × the specification's range (the accelerometer's was not checked: a ±0.5 g range on a
+    unit reading 1 g navigated); a turn about a diagonal reads more than one axis's range in magnitude and is
+    still inside it."""
+    from pathlib import Path
+
+    import insthermal
+
+    text = (Path(insthermal.__file__).parent / "imus" / "navigation-fog.toml").read_text(encoding="utf-8")
+    low = tmp_path / "low.toml"
+    low.write_text(text.replace("range_g = 20.0", "range_g = 0.5"), encoding="utf-8")
+    assert load_imu_spec(str(low)).accel_range_g == 0.5
+    p = static_nav_csv(tmp_path / "imu.csv")
+    assert main(["navigate", str(p), "--imu", str(low), "--init-llh", "40,116,0", "--zupt", "all",
+                 "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "accelerometer sample at row 2" in err and "1.5 × the specification's range (range_g)" in err
+    assert not (tmp_path / "o").exists()
+    # a second at 300 °/s about each axis at once (520 °/s in magnitude) against a 400 °/s range: inside it
+    spin = np.zeros(600)
+    spin[100:110] = 300.0 * 3600.0  # deg/h
+    q = static_nav_csv(tmp_path / "spin.csv", n=600, gyro_x=spin, gyro_y=spin, gyro_z=spin)
+    from insthermal.records import read_nav_csv
+    from insthermal.screening import check_nav_units
+
+    rec = read_nav_csv(q)
+    check_nav_units(rec, "deg/h", "m/s2", gyro_range_dps=400.0, accel_range_g=20.0)
+    with pytest.raises(ValueError, match=r"gyro sample at row 102 .* reads 300 deg/s, beyond 1.5 × the specification"):
+        check_nav_units(rec, "deg/h", "m/s2", gyro_range_dps=150.0, accel_range_g=20.0)
+
+
 def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path):
     """simulate --records with ekf.tuning = specification: the bench fit and the navigate lines of commands.txt use
     the written files only (imu.toml, the model, the record); the scenario's navigator configuration equals the one
