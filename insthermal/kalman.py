@@ -26,15 +26,119 @@ def _kf_predict(F, P, Q, x):
 
 @njit(cache=True)
 def _kf_update(x, P, z, H, R):
-    """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call."""
-    PHT = P @ H.T
-    S = H @ PHT + R
-    SI = np.linalg.inv(S)
-    K = PHT @ SI
-    y = z - H @ x
-    x1 = x + K @ y
-    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ: m·n²
-    # operations instead of n³ (the same numbers to rounding)
-    A = P - K @ PHT.T
-    P1 = A - (A @ H.T) @ K.T + (K @ R) @ K.T
-    return x1, 0.5 * (P1 + P1.T), y, S, y @ (SI @ y)
+    """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call.
+
+    The products are loops over H's non-zero entries (an aiding row selects a state or three: n·nnz operations
+    where the matrix products cost n²·m) and S is inverted by Gauss–Jordan with partial pivoting (m ≤ 6: a LAPACK
+    call cost more than the arithmetic). The same equations as filterpy's, the same numbers to rounding.
+    """
+    n, m = P.shape[0], H.shape[0]
+    # H's non-zeros, row by row
+    nz_r = np.empty(m * n, dtype=np.int64)
+    nz_c = np.empty(m * n, dtype=np.int64)
+    nnz = 0
+    for r in range(m):
+        for j in range(n):
+            if H[r, j] != 0.0:
+                nz_r[nnz] = r
+                nz_c[nnz] = j
+                nnz += 1
+    PHT = np.zeros((n, m))
+    for q in range(nnz):
+        r, j = nz_r[q], nz_c[q]
+        h = H[r, j]
+        for i in range(n):
+            PHT[i, r] += P[i, j] * h
+    S = R.copy()
+    for q in range(nnz):
+        r, j = nz_r[q], nz_c[q]
+        h = H[r, j]
+        for c in range(m):
+            S[r, c] += h * PHT[j, c]
+    SI = _inverse(S)
+    K = np.zeros((n, m))
+    for i in range(n):
+        for c in range(m):
+            acc = 0.0
+            for r in range(m):
+                acc += PHT[i, r] * SI[r, c]
+            K[i, c] = acc
+    y = z.copy()
+    for q in range(nnz):
+        y[nz_r[q]] -= H[nz_r[q], nz_c[q]] * x[nz_c[q]]
+    x1 = x.copy()
+    for i in range(n):
+        acc = 0.0
+        for r in range(m):
+            acc += K[i, r] * y[r]
+        x1[i] += acc
+    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ
+    A = P.copy()
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for r in range(m):
+                acc += K[i, r] * PHT[j, r]
+            A[i, j] -= acc
+    AHT = np.zeros((n, m))
+    for q in range(nnz):
+        r, j = nz_r[q], nz_c[q]
+        h = H[r, j]
+        for i in range(n):
+            AHT[i, r] += A[i, j] * h
+    # P1 = A + (KR − AHᵀ)Kᵀ
+    D = -AHT
+    for i in range(n):
+        for c in range(m):
+            acc = 0.0
+            for r in range(m):
+                acc += K[i, r] * R[r, c]
+            D[i, c] += acc
+    P1 = A
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for r in range(m):
+                acc += D[i, r] * K[j, r]
+            P1[i, j] += acc
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (P1[i, j] + P1[j, i])
+            P1[i, j] = v
+            P1[j, i] = v
+    nu = 0.0
+    for r in range(m):
+        acc = 0.0
+        for c in range(m):
+            acc += SI[r, c] * y[c]
+        nu += y[r] * acc
+    return x1, P1, y, S, nu
+
+
+@njit(cache=True)
+def _inverse(S):
+    """The inverse of a small matrix by Gauss–Jordan elimination with partial pivoting (m × m, m ≤ 6 here)."""
+    m = S.shape[0]
+    a = S.copy()
+    inv = np.eye(m)
+    for c in range(m):
+        p = c
+        for r in range(c + 1, m):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if p != c:
+            for k in range(m):
+                a[c, k], a[p, k] = a[p, k], a[c, k]
+                inv[c, k], inv[p, k] = inv[p, k], inv[c, k]
+        d = a[c, c]
+        for k in range(m):
+            a[c, k] /= d
+            inv[c, k] /= d
+        for r in range(m):
+            if r != c:
+                f = a[r, c]
+                if f != 0.0:
+                    for k in range(m):
+                        a[r, k] -= f * a[c, k]
+                        inv[r, k] -= f * inv[c, k]
+    return inv
