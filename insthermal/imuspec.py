@@ -37,7 +37,8 @@ _SCHEMA = {
     "gyro": {
         "arw_dpsh": ("gyro_arw_dpsh", 0.0, 1e3, "angle random walk, deg/√h"),
         "bias_instability_dph": ("gyro_bias_instability_dph", 0.0, 1e6, "1σ in-run bias instability, deg/h"),
-        "bias_instability_tau_s": ("gyro_bias_instability_tau_s", 0.0, 1e6, "its correlation time, s"),
+        # below a millisecond a correlation time is white noise at any IMU rate (and 1e-300 s divided by zero)
+        "bias_instability_tau_s": ("gyro_bias_instability_tau_s", 1e-3, 1e6, "its correlation time, s"),
         "turn_on_bias_dph": ("gyro_turn_on_bias_dph", 0.0, 1e7, "1σ turn-on bias, deg/h"),
         "rate_random_walk_dphsh": ("gyro_rrw_dphsh", 0.0, 1e6, "rate random walk, deg/h/√h"),
         "scale_factor_ppm": ("gyro_scale_factor_ppm", 0.0, 1e5, "1σ scale-factor error, ppm"),
@@ -49,7 +50,7 @@ _SCHEMA = {
     "accel": {
         "vrw_mpsph": ("accel_vrw_mpsph", 0.0, 1e3, "velocity random walk, m/s/√h"),
         "bias_instability_ug": ("accel_bias_instability_ug", 0.0, 1e6, "1σ in-run bias instability, µg"),
-        "bias_instability_tau_s": ("accel_bias_instability_tau_s", 0.0, 1e6, "its correlation time, s"),
+        "bias_instability_tau_s": ("accel_bias_instability_tau_s", 1e-3, 1e6, "its correlation time, s"),
         "turn_on_bias_ug": ("accel_turn_on_bias_ug", 0.0, 1e6, "1σ turn-on bias, µg"),
         "scale_factor_ppm": ("accel_scale_factor_ppm", 0.0, 1e5, "1σ scale-factor error, ppm"),
         "misalignment_urad": ("accel_misalignment_urad", 0.0, 1e5, "1σ misalignment per axis, µrad"),
@@ -212,7 +213,7 @@ def parse_imu_spec(d, where="IMU specification"):
             near = min(keys, key=lambda k: _distance(k, bad))
             raise ValueError(f"{where}: [{sec}] {bad}: unknown key (units are part of every key's name: "
                              f"did you mean {near}?)")
-        for k, (fld, _lo, hi, what) in keys.items():
+        for k, (fld, lo, hi, what) in keys.items():
             if k not in t:
                 if fld in _OPTIONAL:
                     continue
@@ -222,9 +223,10 @@ def parse_imu_spec(d, where="IMU specification"):
                 raise ValueError(f"{where}: [{sec}] {k} must be a number ({what}), got {v!r}")
             v = float(v)
             positive = fld in _POSITIVE
-            if not math.isfinite(v) or v < 0 or (positive and v <= 0) or v > hi:
-                need = "a positive" if positive else "a non-negative"
-                raise ValueError(f"{where}: [{sec}] {k} must be {need} number up to {hi:g} ({what}), got {t[k]!r}")
+            if not math.isfinite(v) or v < lo or (positive and v <= 0) or v > hi:
+                need = f"a number from {lo:g}" if lo > 0 else "a positive number" if positive else \
+                    "a non-negative number"
+                raise ValueError(f"{where}: [{sec}] {k} must be {need} up to {hi:g} ({what}), got {t[k]!r}")
             kw[fld] = v
     rec = d.get("record", {})
     if not isinstance(rec, dict) or set(rec) - {"gyro_unit", "accel_unit"}:

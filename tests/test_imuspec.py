@@ -50,6 +50,8 @@ def _doc(**gyro):
     (dict(arw_dpsh=-1.0), r"\[gyro\] arw_dpsh must be a positive number"),
     (dict(arw_dpsh="0.002"), "must be a number"),
     (dict(turn_on_bias_dph=math.nan), "turn_on_bias_dph"),
+    # a correlation time below a millisecond is white noise at any rate (1e-300 s was an internal ZeroDivisionError)
+    (dict(bias_instability_tau_s=1e-300), r"\[gyro\] bias_instability_tau_s must be a number from 0.001 up to"),
 ])
 def test_a_bad_specification_is_refused_naming_the_key(edit, match):
     with pytest.raises(ValueError, match=match):
