@@ -43,12 +43,7 @@ def _kf_update(x, P, z, H, R):
                 nz_r[nnz] = r
                 nz_c[nnz] = j
                 nnz += 1
-    PHT = np.zeros((n, m))
-    for q in range(nnz):
-        r, j = nz_r[q], nz_c[q]
-        h = H[r, j]
-        for i in range(n):
-            PHT[i, r] += P[i, j] * h
+    PHT = _times_ht(P, H, nz_r, nz_c, nnz)
     S = R.copy()
     for q in range(nnz):
         r, j = nz_r[q], nz_c[q]
@@ -56,13 +51,7 @@ def _kf_update(x, P, z, H, R):
         for c in range(m):
             S[r, c] += h * PHT[j, c]
     SI = _inverse(S)
-    K = np.zeros((n, m))
-    for i in range(n):
-        for c in range(m):
-            acc = 0.0
-            for r in range(m):
-                acc += PHT[i, r] * SI[r, c]
-            K[i, c] = acc
+    K = _add_product(np.zeros((n, m)), PHT, SI, 1.0)
     y = z.copy()
     for q in range(nnz):
         y[nz_r[q]] -= H[nz_r[q], nz_c[q]] * x[nz_c[q]]
@@ -73,34 +62,11 @@ def _kf_update(x, P, z, H, R):
             acc += K[i, r] * y[r]
         x1[i] += acc
     # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ
-    A = P.copy()
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += K[i, r] * PHT[j, r]
-            A[i, j] -= acc
-    AHT = np.zeros((n, m))
-    for q in range(nnz):
-        r, j = nz_r[q], nz_c[q]
-        h = H[r, j]
-        for i in range(n):
-            AHT[i, r] += A[i, j] * h
+    A = _add_product(P.copy(), K, PHT.T, -1.0)
+    AHT = _times_ht(A, H, nz_r, nz_c, nnz)
     # P1 = A + (KR − AHᵀ)Kᵀ
-    D = -AHT
-    for i in range(n):
-        for c in range(m):
-            acc = 0.0
-            for r in range(m):
-                acc += K[i, r] * R[r, c]
-            D[i, c] += acc
-    P1 = A
-    for i in range(n):
-        for j in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += D[i, r] * K[j, r]
-            P1[i, j] += acc
+    D = _add_product(-AHT, K, R, 1.0)
+    P1 = _add_product(A, D, K.T, 1.0)
     for i in range(n):
         for j in range(i + 1, n):
             v = 0.5 * (P1[i, j] + P1[j, i])
@@ -113,6 +79,30 @@ def _kf_update(x, P, z, H, R):
             acc += SI[r, c] * y[c]
         nu += y[r] * acc
     return x1, P1, y, S, nu
+
+
+@njit(cache=True)
+def _add_product(out, A, B, sign):
+    """``out`` += sign·A·B, in place and returned; A (n × m), B (m × k) (a transposed view is fine)."""
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            acc = 0.0
+            for r in range(A.shape[1]):
+                acc += A[i, r] * B[r, j]
+            out[i, j] += sign * acc
+    return out
+
+
+@njit(cache=True)
+def _times_ht(M, H, nz_r, nz_c, nnz):
+    """M·Hᵀ (n × m) over H's ``nnz`` non-zeros at (``nz_r``, ``nz_c``)."""
+    out = np.zeros((M.shape[0], H.shape[0]))
+    for q in range(nnz):
+        r, j = nz_r[q], nz_c[q]
+        h = H[r, j]
+        for i in range(M.shape[0]):
+            out[i, r] += M[i, j] * h
+    return out
 
 
 @njit(cache=True)
