@@ -161,8 +161,7 @@ def _recalibrated_residual(bench, runs, field_sig):
     b = bench or {}
 
     def vec(k):
-        v = np.asarray(b.get(k, [0.0] * 3) if b.get(k) is not None else [0.0] * 3, dtype=float)
-        return np.nan_to_num(v, nan=0.0)
+        return np.nan_to_num(np.asarray(b.get(k) or [0.0] * 3, dtype=float), nan=0.0)
 
     out = {"validation": f"{b.get('validation', 'bench: nothing measured')}; recalibrated by {len(runs)} field "
                          f"run(s), misfit at least their σ",

@@ -193,8 +193,9 @@ def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_
     """
     from insthermal.units import G0
 
-    f = np.linalg.norm(record.dv, axis=1) / record.intervals()
-    w = np.linalg.norm(record.dtheta, axis=1) / record.intervals()
+    iv = record.intervals()
+    f = np.linalg.norm(record.dv, axis=1) / iv
+    w = np.linalg.norm(record.dtheta, axis=1) / iv
     fm, wm = float(np.median(f)), float(np.degrees(np.median(w)))
     what = "increments (--increments)" if increments else f"--accel-unit {accel_unit}"
     if not 0.5 * G0 < fm < 2.0 * G0:
@@ -207,19 +208,18 @@ def check_nav_units(record, gyro_unit, accel_unit, increments=False, gyro_range_
            1.0e3 * G0 if accel_range_g is None else 1.5 * accel_range_g * G0)
     given = (gyro_range_dps is not None, accel_range_g is not None)
     # per axis, as a range is specified (a turn about a diagonal may read √3 × one axis's range in magnitude)
-    iv = record.intervals()[:, None]
-    wa = np.degrees(np.max(np.abs(record.dtheta) / iv, axis=1))
-    fa = np.max(np.abs(record.dv) / iv, axis=1)
-    for k, (x, top, u) in enumerate(((wa, rng[0], "deg/s"), (fa, rng[1], "m/s²"))):
+    wa = np.degrees(np.max(np.abs(record.dtheta), axis=1) / iv)
+    fa = np.max(np.abs(record.dv), axis=1) / iv
+    for k, (x, top, u, key) in enumerate(((wa, rng[0], "deg/s", "range_dps"), (fa, rng[1], "m/s²", "range_g"))):
         over = ~(x <= top)
         if over.any():
             i = int(np.flatnonzero(over)[0])
-            whose = (f"1.5 × the specification's range ({'range_dps' if k == 0 else 'range_g'}): a corrupt row, the "
-                     "wrong unit, or a specification that is not this unit's" if given[k] else
-                     "any sensor's range: a corrupt row, or the wrong unit")
+            beyond, why = ((f"1.5 × the specification's range ({key})",
+                            "a corrupt row, the wrong unit, or a specification that is not this unit's") if given[k]
+                           else ("any sensor's range", "a corrupt row, or the wrong unit"))
             raise ValueError(f"{record.name}: the {'gyro' if k == 0 else 'accelerometer'} sample at row {i + 2} "
                              f"(1-based, header = row 1; t = {float(record.t_s[i]):.6g} s) reads {float(x[i]):.4g} "
-                             f"{u}, beyond {whose.split(':')[0]} ({top:.4g} {u}):{whose.split(':', 1)[1]}")
+                             f"{u}, beyond {beyond} ({top:.4g} {u}): {why}")
     limit = 200.0 if gyro_range_dps is None else min(200.0, 0.5 * gyro_range_dps)
     if wm > limit:
         how = "increments (--increments)" if increments else f"--gyro-unit {gyro_unit}"

@@ -246,17 +246,8 @@ def _positive(v, flag):
 
 
 def _coeffs(text, flag, factor):
-    """'K' or 'K,K,K' → (3,) in SI."""
-    if text is None:
-        return None
-    from insthermal.units import parse_numbers
-
-    v = parse_numbers(text)
-    if len(v) == 1:
-        v = v * 3
-    if len(v) != 3 or not all(math.isfinite(x) and x >= 0 for x in v):
-        raise ValueError(f"{flag} must be one or three non-negative numbers, got {text!r}")
-    return tuple(x * factor for x in v)
+    """'K' or 'K,K,K' (non-negative) → (3,) in SI; None stays None."""
+    return None if text is None else axes_values(text, flag, factor, positive=False)
 
 
 def _tau_or_auto(text, flag):
@@ -296,25 +287,24 @@ def _states(v, key):
     return m == "states"
 
 
-def axes_values(value, flag):
-    """A per-axis option value: a number, three numbers, or their text ('K' or 'K,K,K'), each positive and finite →
-    (3,) floats in the option's unit."""
+def axes_values(value, flag, factor=1.0, positive=True):
+    """A per-axis option value: a number, three numbers, or their text ('K' or 'K,K,K'), each finite and positive
+    (or non-negative) → (3,) floats in the option's unit × ``factor``."""
     from insthermal.units import parse_numbers
 
     if isinstance(value, str):
-        try:
-            vals = parse_numbers(value)
-        except ValueError:
-            vals = []
+        vals = parse_numbers(value)
     elif isinstance(value, int | float) and not isinstance(value, bool):
         vals = [float(value)]
     else:
         vals = list(value) if isinstance(value, tuple | list) else []
     if len(vals) == 1:
         vals = vals * 3
-    if len(vals) != 3 or not all(isinstance(x, int | float) and math.isfinite(x) and x > 0 for x in vals):
-        raise ValueError(f"{flag} must be one or three positive numbers (x, y, z), got {value!r}")
-    return tuple(float(x) for x in vals)
+    if len(vals) != 3 or not all(isinstance(x, int | float) and math.isfinite(x) and (x > 0 if positive else x >= 0)
+                                 for x in vals):
+        need = "positive numbers (x, y, z)" if positive else "non-negative numbers"
+        raise ValueError(f"{flag} must be one or three {need}, got {value!r}")
+    return tuple(float(x) * factor for x in vals)
 
 
 def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=False, tilt_sigma_deg=0.005,
@@ -322,7 +312,7 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     """The :class:`~insthermal.ekfconfig.EKFConfig` of a values dict (:func:`filter_values`, edge units)."""
     from insthermal.ekf import EKFConfig
 
-    sg = axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma")
+    sg = axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma", DPH_TO_RPS)
     for k in ("gyro_arw", "accel_vrw", "accel_bias_sigma", "init_pos_sigma", "init_vel_sigma",
               "accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_sf_sigma", "gyro_misalignment_sigma"):
         _positive(v[k], "--" + k.replace("_", "-"))
@@ -355,7 +345,7 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
                      misalignment_states=misalignment_states,
                      gyro_misalignment_sigma=v["gyro_misalignment_sigma"] * 1e-6,
                      gyro_arw=v["gyro_arw"] * ARW_DPSH_TO_RPSS, accel_vrw=v["accel_vrw"] * VRW_MPSSH_TO_MPSS,
-                     gyro_bias_sigma=tuple(x * DPH_TO_RPS for x in sg),
+                     gyro_bias_sigma=sg,
                      gyro_bias_tau_s=(v["gyro_bias_tau_s"],) * 3,
                      accel_bias_sigma=(v["accel_bias_sigma"] * UG_TO_MPS2,) * 3, pos_sigma_m=v["init_pos_sigma"],
                      vel_sigma_mps=v["init_vel_sigma"],
@@ -390,7 +380,7 @@ def alignment_sigmas_deg(v, lat_rad):
 
     tilt = math.degrees(v["accel_bias_sigma"] * UG_TO_MPS2 / 9.8)
     # the east bias sets the gyrocompass's heading error: the largest horizontal axis's σ bounds it
-    eps = max(axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma")[:2]) * DPH_TO_RPS
+    eps = max(axes_values(v["gyro_bias_sigma"], "--gyro-bias-sigma", DPH_TO_RPS)[:2])
     head = math.degrees(min(math.pi, eps / (OMEGA_IE * max(math.cos(lat_rad), 1e-3))))
     # no alignment is better than a micro-degree (a vanishing bias σ would make the initial covariance singular)
     return max(tilt, 1e-6), max(head, 1e-6)
