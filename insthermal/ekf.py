@@ -214,6 +214,18 @@ def _correct_nav(state, x):
 
 
 @njit(cache=True)
+def _reported(gb, grc, irc, rate, ab, atc, iat, dT, gt, abe):
+    """Into ``gt`` and ``abe`` (3,): the reported gyro bias — gb (3,), or the sum of its two parts (6,: with
+    instability states), plus κ_r·Ṫ with rate coefficients (``irc`` ≥ 0) — and accelerometer bias (+ κ·ΔT with
+    coefficient states, ``iat`` ≥ 0)."""
+    for c in range(3):
+        gt[c] = gb[c] + gb[3 + c] if gb.shape[0] == 6 else gb[c]
+        if irc >= 0:
+            gt[c] += grc[c] * rate
+        abe[c] = ab[c] + atc[c] * dT if iat >= 0 else ab[c]
+
+
+@njit(cache=True)
 def _reported_bias_cov(P, bi_cov, ib, irc, rate, out):
     """Into ``out`` (3, 3): the covariance of the reported gyro bias b + g + κ_r·Ṫ from P (the bias block; the
     instability's states ``ib`` ≥ 0 with the cross terms, or its variance ``bi_cov`` where it is not a state; the rate
@@ -354,9 +366,16 @@ class ResidualBiasEKF:
         g = self._gb
         return g if g.shape[0] == 3 else g[:3] + g[3:]
 
+    def _reported(self, temp_rate_cps, temp_offset_c):
+        """The reported gyro and accelerometer bias estimates (3,) each, by the compiled loop's own formula."""
+        gt, abe = np.empty(3), np.empty(3)
+        _reported(self._gb, self.gyro_rate_coeff_, self.i_rate_coeff, float(temp_rate_cps), self.accel_bias_,
+                  self.accel_tc_, self.i_accel_tc, float(temp_offset_c), gt, abe)
+        return gt, abe
+
     def accel_bias_at(self, temp_offset_c):
         """The accelerometer bias estimate at a temperature offset ΔT (°C from the run's start): b̂_a + κ̂·ΔT, m/s²."""
-        return self.accel_bias_ if self.i_accel_tc < 0 else self.accel_bias_ + self.accel_tc_ * temp_offset_c
+        return self._reported(0.0, temp_offset_c)[1]
 
     def accel_bias_var(self, P, temp_offset_c):
         """Its variance per axis from P (n, n), shape (3,): with the coefficient states
@@ -367,8 +386,7 @@ class ResidualBiasEKF:
 
     def gyro_bias_at(self, temp_rate_cps):
         """The reported gyro bias estimate at a temperature rate (°C/s): b̂ (+ the instability's part) + κ̂_r·Ṫ, rad/s."""
-        b = self.gyro_bias_
-        return b if self.i_rate_coeff < 0 else b + self.gyro_rate_coeff_ * temp_rate_cps
+        return self._reported(temp_rate_cps, 0.0)[0]
 
     def bias_cov(self, P, temp_rate_cps=0.0):
         """The covariance of the reported gyro bias from the filter's P (n, n): the bias block, plus the instability

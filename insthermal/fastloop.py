@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
-from insthermal.ekf import _correct_nav, _phi_qd, _reported_accel_var, _reported_bias_cov
+from insthermal.ekf import _correct_nav, _phi_qd, _reported, _reported_accel_var, _reported_bias_cov
 from insthermal.interrupts import uninterrupted
 from insthermal.kalman import _kf_predict, _kf_update
 from insthermal.rotation import quat_to_dcm_1, skew_1
@@ -190,18 +190,6 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
         _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k],
                iat, dT_ep[k])
     return x, P, Phi, Qd, elapsed
-
-
-@njit(cache=True)
-def _reported(gb, grc, irc, rate, ab, atc, iat, dT, gt, abe):
-    """Into ``gt`` and ``abe`` (3,): the reported gyro bias — gb (3,), or the sum of its two parts (6,: with
-    instability states), plus κ_r·Ṫ with rate coefficients (``irc`` ≥ 0) — and accelerometer bias (+ κ·ΔT with
-    coefficient states, ``iat`` ≥ 0)."""
-    for c in range(3):
-        gt[c] = gb[c] + gb[3 + c] if gb.shape[0] == 6 else gb[c]
-        if irc >= 0:
-            gt[c] += grc[c] * rate
-        abe[c] = ab[c] + atc[c] * dT if iat >= 0 else ab[c]
 
 
 @njit(cache=True)
