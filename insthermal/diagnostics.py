@@ -23,6 +23,8 @@ class NavigationWarning(UserWarning):
     leaves the small-angle error model (``SMALL_ANGLE_SIGMA``)."""
 
 
+# the error-state filter linearises C_nb ≈ (I − [ψ×]) C̃_nb: at 3σ = 9° the neglected ψ²/2 terms are 8 % of ψ,
+# and the σ of a filter whose attitude σ passes 3° are no longer what its errors do
 SMALL_ANGLE_SIGMA = math.radians(3.0)
 
 

@@ -611,8 +611,7 @@ def read_nav_csv(path, gyro_unit=None, accel_unit=None, increments=False, column
 
 # run lengths of a record: how long it turns, how long its temperature runs one way (the covering noises' τ)
 ROTATION_RATE_THRESHOLD = math.radians(0.5)  # rad/s: what counts as turning (a vehicle's turn, a sweep)
-# the error-state filter linearises C_nb ≈ (I − [ψ×]) C̃_nb: at 3σ = 9° the neglected ψ²/2 terms are 8 % of ψ,
-# and the σ of a filter whose attitude σ passes 3° are no longer what its errors do
+
 
 def _longest_run_s(mag, w, label):
     """Longest run of samples with one non-zero ``label``, s: over each, (∫mag dt)² / ∫mag² dt — its duration
