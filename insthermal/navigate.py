@@ -36,16 +36,15 @@ from insthermal.diagnostics import (  # noqa: F401  (re-exported)
 from insthermal.ekf import ResidualBiasEKF
 from insthermal.model import ExtrapolationWarning
 from insthermal.navconfig import NavConfig
-from insthermal.records import (  # noqa: F401  (the run-length statistics are re-exported: they lived here)
+from insthermal.records import NavRecord, temperature_rate
+from insthermal.rotation import euler_to_quat
+from insthermal.runlength import (  # noqa: F401  (re-exported: the tests and older code import them from here)
     ROTATION_RATE_THRESHOLD,
     TEMPERATURE_RATE_THRESHOLD,
-    NavRecord,
     _longest_rotation_s,
     _longest_run_s,
     _longest_temperature_run_s,
-    temperature_rate,
 )
-from insthermal.rotation import euler_to_quat
 from insthermal.smoother import _SmootherSpill, rts_smooth
 from insthermal.solution import _DOF, _STATE_NAMES, NavSolution, UpdateLog  # noqa: F401  (re-exported)
 from insthermal.strapdown import NavState, _mechanize_kernel

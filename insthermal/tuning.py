@@ -172,7 +172,8 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
             why["gyro_rate_coeff_model"] = ("three coefficient states (prior σ the model's held-out bound), "
                                             "multiplying the temperature rate")
         if t_s is not None and np.asarray(t_s).size > 2:
-            from insthermal.records import _longest_temperature_run_s, temperature_rate
+            from insthermal.records import temperature_rate
+            from insthermal.runlength import _longest_temperature_run_s
 
             t = np.asarray(t_s, dtype=float)
             v["temp_coeff_tau_s"] = max(600.0, _longest_temperature_run_s(t, temperature_rate(t, T)))
