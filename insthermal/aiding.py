@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from insthermal.fileio import POSITION_COLUMNS, VELOCITY_COLUMNS, ZUPT_COLUMNS, read_table_csv
-from insthermal.screening import check_array, check_range, check_times, row_spans
+from insthermal.screening import check_array, check_range, check_times, is_positive_number, real_array, row_spans
 
 __all__ = ["Measurement", "PositionFixes", "VelocityFixes", "Zupt", "BodyVelocity", "read_position_csv",
            "read_velocity_csv", "read_zupt_csv", "read_odometer_csv", "moving_times", "STILL_MPS"]
@@ -90,7 +90,7 @@ def _sigma_rows(sigma, n, default, name, where):
         if default is None:
             raise ValueError(f"{where}: no `{name}` column and no default σ given")
         sigma = default
-    s = np.asarray(sigma, dtype=float)
+    s = real_array(sigma, name, where)
     if s.ndim == 0:
         s = np.full(n, float(s))
     if s.ndim == 1:
@@ -181,7 +181,9 @@ class VelocityFixes(Measurement):
         if not np.all(np.isfinite(v)):
             raise ValueError(f"{self.name}: velocities must be finite; NaN/inf at indices "
                              f"{row_spans(np.flatnonzero(~np.isfinite(v).all(1)))}")
-        check_range(np.linalg.norm(v, axis=1), "speed_mps", self.name, rows=True)
+        with np.errstate(over="ignore"):  # a speed past the float range is inf, which the range check refuses
+            speed = np.linalg.norm(v, axis=1)
+        check_range(speed, "speed_mps", self.name, rows=True)
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "v_n", v)
         object.__setattr__(self, "sigma_mps", _sigma_rows(self.sigma_mps, t.size, None, "sigma_mps", self.name))
@@ -236,7 +238,7 @@ class Zupt(Measurement):
         sigma_mps : float
         """
         iv = np.asarray(intervals_s, dtype=float).reshape(-1, 2)
-        if not (np.isfinite(rate_hz) and rate_hz > 0):
+        if not is_positive_number(rate_hz):
             raise ValueError(f"{name}: `rate_hz` must be positive, got {rate_hz!r}")
         if not np.all(np.isfinite(iv)) or np.any(iv[:, 1] < iv[:, 0]):
             raise ValueError(f"{name}: every interval needs start_s ≤ end_s (finite)")

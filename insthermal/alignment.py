@@ -22,6 +22,7 @@ import numpy as np
 
 from insthermal import earth
 from insthermal.rotation import euler_to_dcm
+from insthermal.screening import is_positive_number
 
 __all__ = ["Alignment", "coarse_alignment", "AlignmentWarning", "find_still_window", "find_still_spans",
            "start_at_window",
@@ -200,7 +201,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
     """
     t = record.t_s
     if window_s is None:
-        if not (np.isfinite(align_s) and align_s > 0):
+        if not is_positive_number(align_s):
             raise ValueError(f"`align_s` must be positive, got {align_s!r}")
         i0, t_start = 0, record.t0_s
         i1 = int(np.searchsorted(t - record.t0_s, align_s, side="right"))

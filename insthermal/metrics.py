@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from insthermal.screening import is_positive_number, real_array
+
 __all__ = [
     "normalised_mse",
     "window_average",
@@ -12,6 +14,24 @@ __all__ = [
     "allan_deviation",
     "error_stats",
 ]
+
+
+def _series(x, name, rows=None, ndims=(1, 2)):
+    """A finite real series with time on axis 0 (``rows`` of them, if given), or a refusal naming ``name``."""
+    a = real_array(x, name)
+    if a.ndim not in ndims or a.shape[0] < 1:
+        want = " or ".join({1: "(N,)", 2: "(N, k)"}[d] for d in ndims)
+        raise ValueError(f"`{name}` must have shape {want} with N ≥ 1, got {a.shape}")
+    if rows is not None and a.shape[0] != rows:
+        raise ValueError(f"`{name}` must have {rows} rows, got {a.shape[0]}")
+    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+    if bad.any():
+        raise ValueError(f"`{name}` is not finite at row {int(np.flatnonzero(bad)[0])} (0-based) and "
+                         f"{int(bad.sum()) - 1} more")
+    if float(np.max(np.abs(a))) > 1e150:
+        raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond 1e150, where their "
+                         "squares leave the float range")
+    return a
 
 
 def normalised_mse(y_true_n, y_pred_n):
@@ -25,8 +45,8 @@ def normalised_mse(y_true_n, y_pred_n):
     -------
     float or ndarray, shape (k,)
     """
-    a = np.asarray(y_true_n, dtype=float)
-    b = np.asarray(y_pred_n, dtype=float)
+    a = _series(y_true_n, "y_true_n")
+    b = _series(y_pred_n, "y_pred_n")
     if a.shape != b.shape:
         raise ValueError(f"`y_pred_n` must have shape {a.shape}, got {b.shape}")
     return np.mean((a - b) ** 2, axis=0)
@@ -45,12 +65,15 @@ def window_average(t_s, x, window_s):
     -------
     ndarray, shape (K,) or (K, k)
     """
-    t = np.asarray(t_s, dtype=float)
-    x = np.asarray(x, dtype=float)
-    if x.shape[0] != t.size:
-        raise ValueError(f"`x` must have {t.size} rows, got {x.shape[0]}")
-    if not (np.isfinite(window_s) and window_s > 0):
-        raise ValueError(f"`window_s` must be positive, got {window_s!r}")
+    t = _series(t_s, "t_s", ndims=(1,))
+    x = _series(x, "x", rows=t.size)
+    if np.any(np.diff(t) <= 0):
+        raise ValueError(f"`t_s` must be strictly increasing (row {int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1})")
+    if not is_positive_number(window_s):
+        raise ValueError(f"`window_s` must be a positive number of seconds, got {window_s!r}")
+    if (t[-1] - t[0]) / window_s > 1e9:
+        raise ValueError(f"`window_s` = {window_s!r} s cuts the record's {t[-1] - t[0]:.6g} s into more than 1e9 "
+                         "windows; is it in seconds?")
     k = np.floor((t - t[0]) / window_s + 1e-9).astype(np.int64)
     n_full = int(np.floor((t[-1] - t[0]) / window_s + 1e-9))
     if n_full < 2:
@@ -113,11 +136,11 @@ def allan_deviation(x, rate_hz, taus="octave"):
     """
     import allantools
 
-    x = np.asarray(x, dtype=float)
-    if x.ndim != 1 or not np.all(np.isfinite(x)):
-        raise ValueError("`x` must be a finite 1-D array")
-    if not rate_hz > 0:
-        raise ValueError(f"`rate_hz` must be positive, got {rate_hz!r}")
+    x = _series(x, "x", ndims=(1,))
+    if x.size < 3:
+        raise ValueError(f"`x` needs at least 3 samples for an Allan deviation, got {x.size}")
+    if not (is_positive_number(rate_hz) and 1e-6 <= rate_hz <= 1e7):
+        raise ValueError(f"`rate_hz` must be a sample rate between 1e-6 and 1e7 Hz, got {rate_hz!r}")
     tau, adev, _, _ = allantools.oadev(x, rate=rate_hz, data_type="freq", taus=taus)
     return np.asarray(tau), np.asarray(adev)
 
@@ -133,7 +156,7 @@ def error_stats(err):
     -------
     dict with ``rms``, ``max``, ``final`` (floats or (k,) arrays).
     """
-    e = np.asarray(err, dtype=float)
+    e = _series(err, "err")
     return {
         "rms": np.sqrt(np.mean(e**2, axis=0)),
         "max": np.max(np.abs(e), axis=0),

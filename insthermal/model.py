@@ -25,6 +25,7 @@ import numpy as np
 from insthermal.rbf import RBFNetwork
 from insthermal.records import ThermalRecord, block_average, temperature_rate
 from insthermal.residual import _check_residual, check_calibration_data
+from insthermal.screening import is_positive_number
 from insthermal.units import gyro_unit_factor
 
 __all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS", "as_records"]
@@ -158,7 +159,7 @@ class ThermalBiasModel:
             raise ValueError(f"`extrapolation` must be one of {EXTRAPOLATIONS}, got {self.extrapolation!r}")
         if self.robust not in (None, "huber"):
             raise ValueError(f"`robust` must be None or 'huber', got {self.robust!r}")
-        if not (np.isfinite(self.average_s) and self.average_s > 0):
+        if not is_positive_number(self.average_s):
             raise ValueError(f"`average_s` must be positive, got {self.average_s!r}")
         mw = self.median_window
         if not (isinstance(mw, int | float) and not isinstance(mw, bool) and math.isfinite(mw)) \
@@ -183,7 +184,9 @@ class ThermalBiasModel:
         temp_rate_cps : array_like, shape (N,), optional
             Temperature rate, °C/s.
         """
-        T = np.asarray(temp_c, dtype=float)
+        from insthermal.screening import real_array
+
+        T = real_array(temp_c, "temp_c")
         if T.ndim != 1:
             raise ValueError(f"`temp_c` must have shape (N,), got {T.shape}")
         if not np.all(np.isfinite(T)):
@@ -193,14 +196,14 @@ class ThermalBiasModel:
         if temp_rate_cps is None:
             if t_s is None:
                 raise ValueError("this model uses the temperature rate: pass `t_s` or `temp_rate_cps`")
-            t = np.asarray(t_s, dtype=float)
+            t = real_array(t_s, "t_s")
             if t.shape != T.shape:
                 raise ValueError(f"`t_s` must have shape {T.shape}, got {t.shape}")
             if np.any(np.diff(t) <= 0):
                 raise ValueError("`t_s` must be strictly increasing")
             r = temperature_rate(t, T, self.rate_window_s)
         else:
-            r = np.asarray(temp_rate_cps, dtype=float)
+            r = real_array(temp_rate_cps, "temp_rate_cps")
             if r.shape != T.shape or not np.all(np.isfinite(r)):
                 raise ValueError(f"`temp_rate_cps` must be finite with shape {T.shape}")
         return np.column_stack([T, r])

@@ -199,6 +199,9 @@ MAX_CENTERS_FILE = 10_000
 """Largest number of centres a model file may hold (a fit with more is not a temperature model)."""
 
 
+_SQUARE_SAFE = 1e150
+
+
 class RBFNetwork:
     """Gaussian RBF network on normalised inputs.
 
@@ -262,13 +265,19 @@ class RBFNetwork:
 
     @staticmethod
     def _as_x(x, name="x"):
-        a = np.asarray(x, dtype=float)
+        from insthermal.screening import real_array
+
+        a = real_array(x, name)
         if a.ndim == 1:
             a = a[:, None]
         if a.ndim != 2:
             raise ValueError(f"`{name}` must have shape (N,) or (N, d), got {np.shape(x)}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"`{name}` contains {int((~np.isfinite(a)).sum())} non-finite values")
+        if a.size and float(np.max(np.abs(a))) > _SQUARE_SAFE:
+            # the design's squared distances would overflow to inf and the fit to NaN
+            raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond "
+                             f"{_SQUARE_SAFE:g}, where their squares leave the float range")
         return a
 
     def _forced(self, x, groups):
@@ -317,11 +326,10 @@ class RBFNetwork:
         """
         self._check_params()
         x = self._as_x(x)
-        y = np.asarray(y, dtype=float)
+        y = np.asarray(y)
         if y.shape != (x.shape[0],):
             raise ValueError(f"`y` must have shape ({x.shape[0]},), got {y.shape}")
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"`y` contains {int((~np.isfinite(y)).sum())} non-finite values")
+        y = self._as_x(y, "y")[:, 0]
         if groups is not None:
             groups = np.asarray(groups)
             if groups.shape != y.shape or groups.min() < 0:

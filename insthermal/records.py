@@ -55,9 +55,12 @@ from insthermal.screening import (  # noqa: F401  (re-exported)
     as_float,
     check_array,
     check_plausible_rate,
+    check_range,
     check_times,
     find_gaps,
     find_glitches,
+    is_positive_number,
+    real_array,
     row_spans,
     screen_glitches,
 )
@@ -100,9 +103,7 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
     keep : ndarray of bool, shape (N,)
         Rows kept.
     """
-    t = np.asarray(t_s, dtype=float)
-    T = np.asarray(temp_c, dtype=float)
-    g = np.asarray(gyro, dtype=float)
+    t, T, g = real_array(t_s, "t_s", name), real_array(temp_c, "temp_c", name), real_array(gyro, "gyro", name)
     if t.ndim != 1:
         raise ValueError(f"{name}: `t_s` must have shape (N,), got {t.shape}")
     if T.shape != t.shape:
@@ -120,6 +121,8 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
         t, T, g = t[keep], T[keep], g[keep]
     if t.size < 2:
         raise ValueError(f"{name}: needs at least 2 valid samples, got {t.size}")
+    check_range(t, "time_s", f"{name}: `time_s`", rows=True)
+    check_range(t[-1] - t[0], "record_span_s", f"{name}: `time_s`")
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = np.flatnonzero(dt <= 0)
@@ -365,18 +368,17 @@ def block_average(t_s, temp_c, gyro, period_s=1.0, min_fill=0.5):
     temp_c : ndarray, shape (K,)
     gyro : ndarray, shape (K, 3)
     """
-    if not (np.isfinite(period_s) and period_s > 0):
-        raise ValueError(f"`period_s` must be positive, got {period_s!r}")
-    t = np.asarray(t_s, dtype=float)
-    if t.size > 1 and period_s <= np.median(np.diff(t)) * (1 + 1e-9):
-        return t.copy(), np.asarray(temp_c, dtype=float).copy(), np.asarray(gyro, dtype=float).copy()
+    if not is_positive_number(period_s):
+        raise ValueError(f"`period_s` must be a positive number of seconds, got {period_s!r}")
+    t, T, g, _ = validate_series(t_s, temp_c, gyro, name="block_average")
+    if period_s <= np.median(np.diff(t)) * (1 + 1e-9):
+        return t.copy(), T.copy(), g.copy()
     k = np.floor((t - t[0]) / period_s + 1e-9).astype(np.int64)
     cnt = np.bincount(k)
     keep = cnt >= max(1.0, min_fill * np.median(cnt[cnt > 0]))
     def avg(v):
         return np.bincount(k, weights=v, minlength=cnt.size)[keep] / cnt[keep]
-    g = np.asarray(gyro, dtype=float)
-    return avg(t), avg(np.asarray(temp_c, dtype=float)), np.column_stack([avg(g[:, i]) for i in range(3)])
+    return avg(t), avg(T), np.column_stack([avg(g[:, i]) for i in range(3)])
 
 
 def temperature_rate(t_s, temp_c, window_s=120.0):
@@ -398,11 +400,17 @@ def temperature_rate(t_s, temp_c, window_s=120.0):
     ndarray, shape (N,)
         °C/s.
     """
-    t = np.asarray(t_s, dtype=float)
-    T = np.asarray(temp_c, dtype=float)
-    if t.size < 2:
-        raise ValueError("`t_s` needs at least 2 samples for a temperature rate")
-    if not (np.isfinite(window_s) and window_s > 0):
+    t = real_array(t_s, "t_s")
+    T = real_array(temp_c, "temp_c")
+    if t.ndim != 1 or t.size < 2:
+        raise ValueError(f"`t_s` must have shape (N,) with N ≥ 2 for a temperature rate, got {t.shape}")
+    if T.shape != t.shape:
+        raise ValueError(f"`temp_c` must have shape {t.shape} (one reading per time stamp), got {T.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(T))):
+        raise ValueError("`t_s` and `temp_c` must be finite for a temperature rate")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("`t_s` must be strictly increasing for a temperature rate")
+    if not is_positive_number(window_s):
         raise ValueError(f"`window_s` must be positive, got {window_s!r}")
     # prefix sums give every window's regression slope in O(N)
     tc = t - t[0]

@@ -234,13 +234,19 @@ def _many_dcm_to_euler(c):
 
 
 def _as(x, tail, name):
-    a = np.ascontiguousarray(x, dtype=float)
+    from insthermal.screening import real_array
+
+    a = real_array(x, name)
     if a.shape[-len(tail):] != tail or a.ndim not in (len(tail), len(tail) + 1):
         shp = ", ".join(str(t) for t in tail)
         one = f"({shp},)" if len(tail) == 1 else f"({shp})"
         raise ValueError(f"`{name}` must have shape {one} or (N, {shp}), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"`{name}` contains non-finite values")
+    if a.size and float(np.max(np.abs(a))) > 1e150:
+        # an angle or a quaternion component this large has no rotation its squares can represent
+        raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond 1e150, where their "
+                         "squares leave the float range")
     return a, a.ndim == len(tail)
 
 

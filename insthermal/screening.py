@@ -11,8 +11,8 @@ import warnings
 
 import numpy as np
 
-__all__ = ["RecordWarning", "row_spans", "check_array", "check_times", "find_gaps", "GLITCH_POLICIES",
-           "find_glitches", "screen_glitches", "check_plausible_rate"]
+__all__ = ["RecordWarning", "row_spans", "real_array", "is_positive_number", "check_array", "check_times",
+           "find_gaps", "GLITCH_POLICIES", "find_glitches", "screen_glitches", "check_plausible_rate"]
 
 
 class RecordWarning(UserWarning):
@@ -31,20 +31,66 @@ def row_spans(idx):
     return ", ".join(parts[:5]) + more
 
 
+def real_array(a, name, where=None):
+    """``a`` as a contiguous float array, refusing what is not real numbers.
+
+    numpy converts a complex array by dropping its imaginary part (with only a warning), booleans to 0/1 and
+    ``None`` to NaN: each would go on as numbers nobody gave. Refused by name instead.
+
+    Parameters
+    ----------
+    a : array_like
+    name : str
+        The parameter or column, as the message names it.
+    where : str, optional
+        The record or file, prefixed to the message.
+
+    Returns
+    -------
+    ndarray of float64, any shape
+    """
+    pre = f"{where}: " if where else ""
+    if a is None:
+        raise TypeError(f"{pre}`{name}` is missing (None)")
+    if isinstance(a, str | bytes):
+        raise TypeError(f"{pre}`{name}` must be numbers, got the text {a[:40]!r}")
+    arr = np.asarray(a)
+    kind = arr.dtype.kind
+    if kind == "c":
+        raise TypeError(f"{pre}`{name}` is complex ({arr.dtype}); give real numbers (its .real, if that is meant)")
+    if kind == "b":
+        raise TypeError(f"{pre}`{name}` is boolean, not numbers")
+    if kind not in "iuf":
+        try:
+            arr = np.asarray(arr, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise TypeError(f"{pre}`{name}` must be numbers, got {arr.dtype} ({str(e)[:60]})") from None
+    arr = np.asarray(arr, dtype=float)
+    return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)  # (ascontiguousarray makes a scalar 1-D)
+
+
+def is_positive_number(x):
+    """A finite real number above 0 (not a bool, a string or an array): what every length, rate and σ must be."""
+    return (isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool | np.bool_)
+            and math.isfinite(x) and x > 0)
+
+
 def check_array(a, shape, name, where):
-    a = np.ascontiguousarray(a, dtype=float)
+    a = real_array(a, name, where)
     if a.shape != shape:
         raise ValueError(f"{where}: `{name}` must have shape {shape}, got {a.shape}")
     return a
 
 
 def check_times(t, where, what="time_s"):
-    t = np.ascontiguousarray(t, dtype=float)
+    t = real_array(t, what, where)
     if t.ndim != 1 or t.size < 1:
         raise ValueError(f"{where}: `{what}` must have shape (N,) with N ≥ 1, got {t.shape}")
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise ValueError(f"{where}: `{what}` is not finite at row {k + 2} (1-based, header = row 1)")
+    check_range(t, "time_s", f"{where}: `{what}`", rows=True)
+    check_range(t[-1] - t[0], "record_span_s", f"{where}: `{what}`")
     d = np.diff(t)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0])
@@ -240,6 +286,9 @@ LIMITS = {
     "pitch_rad": (-math.pi / 2, math.pi / 2, "rad (±90°)"),
     "yaw_rad": (-2 * math.pi, 2 * math.pi, "rad (±360°)"),
     "imu_rate_hz": (1.0, 1.0e4, "Hz"),
+    # a GPS or UNIX time in seconds is ~1e9 s; a stamp of 1e12 "s" is a UNIX time in ms, µs or ns
+    "time_s": (-1.0e12, 1.0e12, "s (is the time column in seconds?)"),
+    "record_span_s": (0.0, 1.0e9, "s (31.7 years; is the time column in seconds?)"),
 }
 """Physical ranges of what insthermal reads and writes (SI inside; the messages say the unit)."""
 

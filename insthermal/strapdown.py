@@ -31,6 +31,7 @@ from insthermal.earth import earth_terms as _earth_terms
 from insthermal.earth import earth_terms_sc as _earth_terms_sc
 from insthermal.earth import gravity_from_surface as _gravity_h
 from insthermal.rotation import dcm_to_euler, quat_to_dcm
+from insthermal.screening import check_array, check_times, is_positive_number, real_array
 
 __all__ = ["NavState", "mechanize", "MechanizationResult", "STATE_SIZE", "rates_to_increments", "nominal_interval",
            "sample_intervals"]
@@ -317,7 +318,7 @@ def mechanize(state: NavState, dtheta, dv, dt, vertical="free", store_every=1):
     MechanizationResult
     """
     dth, dvv = _check_increments(dtheta, dv)
-    if not (np.isfinite(dt) and dt > 0):
+    if not is_positive_number(dt):
         raise ValueError(f"`dt` must be positive, got {dt!r}")
     if vertical not in ("free", "hold"):
         raise ValueError(f"`vertical` must be 'free' or 'hold', got {vertical!r}")
@@ -353,7 +354,7 @@ def nominal_interval(t_s, name="record", tolerance=0.5):
     float
         The nominal interval, s.
     """
-    t = np.asarray(t_s, dtype=float)
+    t = real_array(t_s, "t_s", name)
     if t.ndim != 1 or t.size < 2:
         raise ValueError(f"{name}: `t_s` needs at least 2 samples, got shape {t.shape}")
     d = np.diff(t)
@@ -396,11 +397,14 @@ def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None):
     dv : ndarray, shape (N, 3)
         m/s.
     """
-    t = np.asarray(t_s, dtype=float)
-    w = np.asarray(omega_ib_b, dtype=float)
-    f = np.asarray(f_ib_b, dtype=float)
-    if w.shape != (t.size, 3) or f.shape != (t.size, 3):
-        raise ValueError(f"`omega_ib_b` and `f_ib_b` must have shape ({t.size}, 3), got {w.shape} and {f.shape}")
+    t = check_times(t_s, "rates_to_increments", "t_s")
+    w = check_array(omega_ib_b, (t.size, 3), "omega_ib_b", "rates_to_increments")
+    f = check_array(f_ib_b, (t.size, 3), "f_ib_b", "rates_to_increments")
+    for name, a in (("omega_ib_b", w), ("f_ib_b", f)):
+        bad = ~np.all(np.isfinite(a), axis=1)
+        if bad.any():
+            raise ValueError(f"rates_to_increments: `{name}` is not finite at row {int(np.flatnonzero(bad)[0])} "
+                             f"(0-based) and {int(bad.sum()) - 1} more")
     d = sample_intervals(t, nominal_interval(t) if dt is None else float(dt))
     return w * d[:, None], f * d[:, None]
 

@@ -241,8 +241,13 @@ def test_class7_a_killed_run_leaves_the_previous_outputs_or_nothing(tmp_path_fac
     time.sleep(delay_s)
     p.send_signal(signum)
     rc = p.wait(timeout=120)
+    err = p.stderr.read().decode()
+    # a SIGINT while the interpreter is still importing its own startup modules is Python's KeyboardInterrupt,
+    # exit 1, before any insthermal code (or its handler) exists: nothing was written yet
+    at_startup = (rc == 1 and sig == "SIGINT" and err.rstrip().endswith("KeyboardInterrupt")
+                  and "insthermal/cli.py" not in err and "insthermal/navcli.py" not in err)
     # 130: interrupted; -signum: killed while the interpreter was starting or after insthermal had returned
-    assert rc in (0, 130, -signum), p.stderr.read().decode()[-500:]
+    assert rc in (0, 130, -signum) or at_startup, err[-500:]
     names = {x.name for x in d.iterdir()} | ({x.name for x in out.iterdir()} if out.exists() else set())
     assert not [x for x in names if ".part" in x or "insthermal-stage" in x or x.startswith(".out.")], names
     now = {x.name: x.read_bytes() for x in out.iterdir()} if out.exists() else None
