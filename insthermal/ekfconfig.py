@@ -130,9 +130,12 @@ class EKFConfig:
             if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > 1.0):
                 raise ValueError(f"`accel_temp_coeff_sigma` must be 3 positive numbers ≤ 1 m/s²/°C, got "
                                  f"{self.accel_temp_coeff_sigma!r}")
+        if self.gyro_bias_instability is not None and np.any(np.asarray(self.gyro_bias_instability, float) > 10.0):
+            raise ValueError(f"`gyro_bias_instability` = {self.gyro_bias_instability!r} is beyond any unit (at most "
+                             "10 rad/s); check its unit")
         tau_bi = np.asarray(self.gyro_bias_instability_tau_s, dtype=float)
-        if tau_bi.shape != (3,) or np.any(~(tau_bi > 0)) or not np.all(np.isfinite(tau_bi)):
-            raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 positive finite numbers, got "
+        if tau_bi.shape != (3,) or np.any(~(tau_bi >= 1e-3)) or not np.all(np.isfinite(tau_bi)):
+            raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 finite numbers ≥ 1e-3 s, got "
                              f"{self.gyro_bias_instability_tau_s!r}")
         for k in ("gyro_bias_rw",) + (("accel_bias_rw",) if self.accel_bias_rw is not None else ()) + (
                 ("gyro_bias_instability",) if self.gyro_bias_instability is not None else ()):

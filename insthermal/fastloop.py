@@ -11,6 +11,7 @@ or a callable residual PSD run epoch by epoch in Python instead.
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -317,7 +318,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
     gb, ab = ekf._gb.copy(), ekf.accel_bias_.copy()
     sf, ma = ekf.gyro_sf_.copy(), ekf.gyro_misalignment_.copy()
     atc, grc = ekf.accel_tc_.copy(), ekf.gyro_rate_coeff_.copy()
-    with uninterrupted():
+    with uninterrupted(), _breakdown_named(record, starts, ends):
         x, P, Phi, Qd, elapsed = run_epochs(
             s, np.ascontiguousarray(dth), np.ascontiguousarray(dvb), np.ascontiguousarray(dk[:, 0]), run["uniform"], dt,
             hold, starts - r0, ends - r0, record.t_s[ends - 1], st.f_mean, extra_g, extra_a,
@@ -332,6 +333,19 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
     ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_, ekf.accel_tc_ = gb, ab, sf, ma, atc
     ekf.gyro_rate_coeff_ = grc
     ekf.t_s += elapsed
+
+
+@contextlib.contextmanager
+def _breakdown_named(record, starts, ends):
+    """A division by zero inside the compiled loop (a singular innovation covariance: the covariance has left the
+    float range) stopped with the epochs' time span and the likely cause, not as an internal error."""
+    try:
+        yield
+    except ZeroDivisionError:
+        t0, t1 = float(record.t_s[starts[0]]), float(record.t_s[ends[-1] - 1])
+        raise RuntimeError(f"the filter's covariance broke down (left the float range) between t = {t0:.6g} and "
+                           f"{t1:.6g} s: a noise, σ or coefficient far beyond any unit? (check the tuning options' "
+                           "units)") from None
 
 
 def write_logs(ep, ekf, st, fast):

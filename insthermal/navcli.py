@@ -462,10 +462,13 @@ def _navigate_config(a, spec, model, rec, aids):
                              output_interval_s=a.output_interval_s, smooth=bool(a.recalibrate),
                              align_window_s=align_window, init_heading=init_heading, align_max_rate_dps=thr[0],
                              align_max_accel_mps2=thr[1], engine=a.engine)
-    if rec.temp_c is None and any(x is not None for x in (a.gyro_temp_coeff, a.gyro_temp_coeff_extrapolated,
-                                                          a.accel_temp_coeff, a.gyro_rate_coeff)):
-        raise ValueError(f"{a.record}: the temperature coefficients need a temperature_c column, and the record has "
-                         "none")
+    given = [f for f, x in (("--gyro-temp-coeff", a.gyro_temp_coeff),
+                            ("--gyro-temp-coeff-extrapolated", a.gyro_temp_coeff_extrapolated),
+                            ("--accel-temp-coeff", a.accel_temp_coeff), ("--gyro-rate-coeff", a.gyro_rate_coeff))
+             if x is not None]
+    if rec.temp_c is None and given:
+        raise ValueError(f"{a.record}: {', '.join(given)} need{'s' if len(given) == 1 else ''} a temperature_c "
+                         "column, and the record has none")
     return cfg, values, why
 
 

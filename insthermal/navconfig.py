@@ -156,6 +156,24 @@ class NavConfig:
             v = getattr(self, k)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
+        # the covering terms: beyond these bounds (far past any unit: a consumer MEMS drifts 1e-3 rad/s per °C)
+        # their noise overflows the covariance, and the number is a unit mistake
+        for k, top, unit in (("gyro_bias_temp_coeff", 0.1, "rad/s per °C"),
+                             ("gyro_bias_temp_coeff_extrapolated", 0.1, "rad/s per °C"),
+                             ("accel_bias_temp_coeff", 1.0, "m/s² per °C"),
+                             ("gyro_bias_rate_coeff", 100.0, "rad/s per °C/s")):
+            v = getattr(self, k)
+            if v is not None:
+                a = np.asarray(v, dtype=float)
+                if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > top):
+                    raise ValueError(f"`{k}` must be 3 finite numbers of magnitude ≤ {top:g} {unit}, got {v!r}")
+        m = self.gyro_sf_misalignment
+        if m is not None and not (isinstance(m, int | float) and math.isfinite(m) and 0 <= m <= 1.0):
+            raise ValueError(f"`gyro_sf_misalignment` must be a number in [0, 1] (a fraction, not ppm), got {m!r}")
+        for k in ("temp_coeff_tau_s", "rotation_tau_s"):
+            v = getattr(self, k)
+            if isinstance(v, int | float) and not 1e-3 <= v <= 1e9:
+                raise ValueError(f"`{k}` = {v!r} s is outside 1e-3 … 1e9 s (a millisecond to 31.7 years)")
         if int(self.covariance_substeps) != self.covariance_substeps or self.covariance_substeps < 1:
             raise ValueError(f"`covariance_substeps` must be a positive integer, got {self.covariance_substeps!r}")
         for k, n in (("init_llh", 3), ("init_v_n", 3), ("init_rpy", 3)):

@@ -246,9 +246,16 @@ def _positive(v, flag):
     return v
 
 
-def _coeffs(text, flag, factor):
-    """'K' or 'K,K,K' (non-negative) → (3,) in SI; None stays None."""
-    return None if text is None else axes_values(text, flag, factor, positive=False)
+def _coeffs(text, flag, factor, top_si=None, unit=""):
+    """'K' or 'K,K,K' (non-negative) → (3,) in SI; None stays None. Above ``top_si`` (far past any unit, where the
+    covering noise would overflow the covariance) refused in the option's own unit."""
+    if text is None:
+        return None
+    out = axes_values(text, flag, factor, positive=False)
+    if top_si is not None and max(out) > top_si:
+        raise ValueError(f"{flag} = {text!r} is beyond any unit (at most {top_si / factor:.6g} {unit}); check its "
+                         "unit")
+    return out
 
 
 def _tau_or_auto(text, flag):
@@ -260,6 +267,13 @@ def _tau_or_auto(text, flag):
         v = float("nan")
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{flag} must be a positive number of seconds or 'auto', got {text!r}")
+    return _walk_tau(v, flag)
+
+
+def _walk_tau(v, flag):
+    """A covering walk's τ, s: a millisecond to 31.7 years (beyond, its noise overflows or vanishes)."""
+    if not 1e-3 <= v <= 1e9:
+        raise ValueError(f"{flag} = {v!r} s is outside 1e-3 … 1e9 s (a millisecond to 31.7 years)")
     return v
 
 
@@ -317,6 +331,12 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     for k in ("gyro_arw", "accel_vrw", "accel_bias_sigma", "init_pos_sigma", "init_vel_sigma",
               "accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_sf_sigma", "gyro_misalignment_sigma"):
         _positive(v[k], "--" + k.replace("_", "-"))
+    for k in ("accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_bias_tau_s"):
+        # as for a specification's correlation times: under a millisecond the Gauss–Markov noise 2σ²/τ overflows
+        # the covariance (an internal ZeroDivisionError at 1e-300 s), and no bias decorrelates that fast
+        if isinstance(v[k], int | float) and v[k] < 1e-3:
+            raise ValueError(f"--{k.replace('_', '-')} = {v[k]!r} s is under a millisecond; a correlation time "
+                             "starts at 1e-3 s")
     if not (isinstance(v["gyro_bias_tau_s"], int | float) and v["gyro_bias_tau_s"] > 0):
         raise ValueError(f"--gyro-bias-tau-s must be a positive number or inf, got {v['gyro_bias_tau_s']!r}")
     ab = v["accel_bias_instability"]
@@ -327,8 +347,10 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     bi = {}
     bi_states = _states(v, "gyro_bias_instability_model")
     if v.get("gyro_bias_instability") is not None:
-        bi = {"gyro_bias_instability": (_positive(v["gyro_bias_instability"], "--gyro-bias-instability")
-                                        * DPH_TO_RPS,) * 3,
+        if _positive(v["gyro_bias_instability"], "--gyro-bias-instability") * DPH_TO_RPS > 10.0:
+            raise ValueError(f"--gyro-bias-instability = {v['gyro_bias_instability']!r} deg/h is beyond any unit (at "
+                             f"most {10.0 / DPH_TO_RPS:.6g} deg/h); check its unit")
+        bi = {"gyro_bias_instability": (v["gyro_bias_instability"] * DPH_TO_RPS,) * 3,
               "gyro_bias_instability_tau_s": (v["gyro_bias_instability_tau_s"],) * 3,
               "gyro_bias_instability_states": bi_states}
     atc = None
@@ -359,18 +381,22 @@ def config_from_values(v, ekf, **nav_kw):
     from insthermal.navigate import NavConfig
 
     sfm = v.get("gyro_sf_misalignment")
-    if sfm is not None and not (isinstance(sfm, int | float) and math.isfinite(sfm) and sfm >= 0):
-        raise ValueError(f"--gyro-sf-misalignment must be a non-negative number, got {sfm!r}")
+    if sfm is not None and not (isinstance(sfm, int | float) and math.isfinite(sfm) and 0 <= sfm <= 1e6):
+        raise ValueError(f"--gyro-sf-misalignment must be a number of ppm in [0, 1e6], got {sfm!r}")
+    # the bounds NavConfig holds in SI (0.1 rad/s, 1 m/s² per °C; 100 rad/s per °C/s), said in the options' units
+    tc_g = dict(factor=DPH_TO_RPS, top_si=0.1, unit="deg/h per °C")
     return NavConfig(ekf=ekf,
-                     gyro_bias_temp_coeff=_coeffs(v.get("gyro_temp_coeff"), "--gyro-temp-coeff", DPH_TO_RPS),
+                     gyro_bias_temp_coeff=_coeffs(v.get("gyro_temp_coeff"), "--gyro-temp-coeff", **tc_g),
                      gyro_bias_temp_coeff_extrapolated=_coeffs(v.get("gyro_temp_coeff_extrapolated"),
-                                                               "--gyro-temp-coeff-extrapolated", DPH_TO_RPS),
+                                                               "--gyro-temp-coeff-extrapolated", **tc_g),
                      # as states the coefficient is estimated, not covered by a walk as well
                      accel_bias_temp_coeff=None if _states(v, "accel_temp_coeff_model") else
-                     _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2),
+                     _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2, 1.0, "µg per °C"),
                      gyro_bias_rate_coeff=None if _states(v, "gyro_rate_coeff_model") else
-                     _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0),
-                     temp_coeff_tau_s=_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
+                     _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0, 100.0,
+                             "deg/h per °C/min"),
+                     temp_coeff_tau_s=_walk_tau(_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
+                                                "--temp-coeff-tau-s"),
                      gyro_sf_misalignment=None if sfm is None else sfm * 1e-6,
                      rotation_tau_s=_tau_or_auto(v["rotation_tau_s"], "--rotation-tau-s"), **nav_kw)
 

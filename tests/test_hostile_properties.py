@@ -64,7 +64,10 @@ def test_class4_any_single_field_edit_is_used_or_refused_never_crashes(model_dic
 
 _OPTIONS = ["--gyro-arw", "--accel-vrw", "--gyro-bias-sigma", "--gyro-bias-tau-s", "--accel-bias-sigma",
             "--zupt-sigma", "--zupt-rate", "--output-interval-s", "--align-s", "--init-pos-sigma", "--init-vel-sigma",
-            "--gyro-sf-sigma", "--gyro-misalignment-sigma", "--accel-bias-instability", "--temp-coeff-tau-s"]
+            "--gyro-sf-sigma", "--gyro-misalignment-sigma", "--accel-bias-instability", "--temp-coeff-tau-s",
+            "--accel-bias-tau-s", "--gyro-bias-instability", "--gyro-bias-instability-tau-s", "--gyro-rate-coeff",
+            "--gyro-sf-misalignment", "--gyro-temp-coeff", "--gyro-temp-coeff-extrapolated", "--accel-temp-coeff",
+            "--rotation-tau-s"]
 
 
 @settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
@@ -83,6 +86,36 @@ def test_class5_6_any_hostile_option_value_ends_in_one_line_naming_it(tmp_path_f
         name = opt.lstrip("-").replace("-", "_")
         assert opt in err[0] or name in err[0] or re.search(r"`\w+`", err[0]), err[0]
         assert not (d / "o").exists()
+
+
+@pytest.mark.parametrize("opt", ["--accel-bias-tau-s=1e-300", "--gyro-bias-instability=1e300",
+                                 "--gyro-bias-instability-tau-s=1e-300", "--gyro-rate-coeff=1e300",
+                                 "--gyro-sf-misalignment=1e300", "--gyro-temp-coeff=1e300", "--rotation-tau-s=1e300",
+                                 "--temp-coeff-tau-s=1e300"])
+def test_class5_the_option_sweeps_internal_errors_are_refused_by_name(tmp_path, capsys, opt):
+    """A sweep of every navigate option at 10 hostile values (370 runs on a record with a model, an --imu
+    specification, position and velocity fixes) ended 8 runs in 'internal error (ZeroDivisionError)' from the
+    compiled loop: the covering noise of these values overflowed the covariance. Each is now refused, naming the
+    option in its own unit."""
+    p = static_nav_csv(tmp_path / "imu.csv", n=300, temp_c=np.linspace(20.0, 25.0, 300))
+    rc = main(["navigate", str(p), "--init-llh", "40,116,0", "--align-s", "10", "--zupt", "all", opt,
+               "-o", str(tmp_path / "o")])
+    err = [x for x in capsys.readouterr().err.splitlines() if x and not x.startswith("warning:")]
+    assert rc == 2 and len(err) == 1 and opt.split("=")[0] in err[0], err
+    assert "internal error" not in err[0]
+
+
+def test_a_covariance_breakdown_in_the_compiled_loop_names_its_time_span():
+    """The last guard behind the option bounds: a division by zero inside the compiled epochs (a singular
+    innovation covariance) ends as an error with the time span, which the command line reports as bad input."""
+    from types import SimpleNamespace
+
+    from insthermal.fastloop import _breakdown_named
+
+    rec = SimpleNamespace(t_s=np.arange(100.0))
+    with pytest.raises(RuntimeError, match="broke down .* between t = 10 and 49 s"):
+        with _breakdown_named(rec, np.array([10, 30]), np.array([30, 50])):
+            raise ZeroDivisionError("division by zero")
 
 
 @settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=_FIXTURES)
