@@ -183,6 +183,8 @@ def _add_campaign_opts(p):
 def _cmd_fit(a):
     from insthermal.screening import screen_glitches
 
+    if not a.max_memory_gb > 0:  # NaN would pass every comparison below: no limit at all
+        raise ValueError(f"--max-memory-gb must be a positive number of GB (inf: no limit), got {a.max_memory_gb!r}")
     check_outputs([a.output], a.records, files=[(a.output, "-o")])
     recs = [screen_glitches(_read(p, a), a.glitch) for p in a.records]
     n = sum(len(r) for r in recs)

@@ -159,8 +159,9 @@ class ThermalBiasModel:
             raise ValueError(f"`extrapolation` must be one of {EXTRAPOLATIONS}, got {self.extrapolation!r}")
         if self.robust not in (None, "huber"):
             raise ValueError(f"`robust` must be None or 'huber', got {self.robust!r}")
-        if not is_positive_number(self.average_s):
-            raise ValueError(f"`average_s` must be positive, got {self.average_s!r}")
+        if not (is_positive_number(self.average_s) and self.average_s >= 1e-6):
+            # below a microsecond no record is sampled (and the held-out blocks' row indices overflow)
+            raise ValueError(f"`average_s` (--average-s) must be a number of seconds ≥ 1e-6, got {self.average_s!r}")
         mw = self.median_window
         if not (isinstance(mw, int | float) and not isinstance(mw, bool) and math.isfinite(mw)) \
                 or int(mw) != mw or mw < 0 or (

@@ -200,6 +200,9 @@ MAX_CENTERS_FILE = 10_000
 
 
 _SQUARE_SAFE = 1e150
+# a Gaussian this wide is flat to 1e-12 over the normalised inputs (−1 … 1): every centre the same column, and
+# beyond 1e150 its square overflows
+_MAX_WIDTH = 1e6
 
 
 class RBFNetwork:
@@ -256,8 +259,9 @@ class RBFNetwork:
                                          or (self.n_centers == 0 and not self.affine)):
             raise ValueError(
                 f"`n_centers` must be a positive integer (0 only with affine=True), got {self.n_centers!r}")
-        if self.width is not None and not (np.isfinite(self.width) and self.width > 0):
-            raise ValueError(f"`width` must be a positive finite number, got {self.width!r}")
+        if self.width is not None and not (np.isfinite(self.width) and 1e-6 <= self.width <= _MAX_WIDTH):
+            raise ValueError(f"`width` must be a number in 1e-6 … {_MAX_WIDTH:g} (normalised input units, where the "
+                             f"inputs span −1 … 1), got {self.width!r}")
         if not (0.0 < self.rho < 1.0):
             raise ValueError(f"`rho` must lie in (0, 1), got {self.rho!r}")
         if int(self.max_centers) != self.max_centers or self.max_centers < 1:
@@ -473,9 +477,9 @@ class RBFNetwork:
             raise ValueError(f"{where}: non-finite numbers")
         if c.shape[0] > MAX_CENTERS_FILE:
             raise ValueError(f"{where}: {c.shape[0]} centres; a model file holds at most {MAX_CENTERS_FILE}")
-        if np.any(w < 1e-6):
-            raise ValueError(f"{where}: widths must be at least 1e-6 (normalised input units), smallest is "
-                             f"{float(w.min())!r}")
+        if np.any(w < 1e-6) or np.any(w > _MAX_WIDTH):
+            raise ValueError(f"{where}: widths must lie in 1e-6 … {_MAX_WIDTH:g} (normalised input units), got "
+                             f"{float(w.min())!r} … {float(w.max())!r}")
         big = max(float(np.abs(wt).max(initial=0.0)), float(np.abs(a).max(initial=0.0)), abs(b),
                   float(np.abs(go).max(initial=0.0)))
         if big > 1e9:

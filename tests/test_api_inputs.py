@@ -71,6 +71,14 @@ CASES = {
     "an empty Allan series": (lambda m: metrics.allan_deviation(GYRO[:0, 0], 100.0), ValueError, "`x` must have shape"),
     "a scalar series": (lambda m: metrics.window_average(T_S, 1.0, 10.0), ValueError, "`x` must have shape"),
     "a window of 1e-300 s": (lambda m: metrics.window_average(T_S, GYRO, 1e-300), ValueError, "is it in seconds?"),
+    # accepted before, and then an overflow inside the fit, or a NaN cast in its residual report
+    "a Gaussian 1e300 wide": (lambda m: ThermalBiasModel(width=1e300).fit([records.ThermalRecord(T_S, TEMP, GYRO)]),
+                              ValueError, "`width` must be a number in 1e-6"),
+    "a model file's width of 1e300": (lambda m: RBFNetwork.from_dict(
+        {"method": "uniform", "centers": [[0.0]], "widths": [1e300], "weights": [1.0], "bias": 0.0, "affine": [0.1]}),
+        ValueError, "widths must lie in 1e-6"),
+    "averaging over 1e-300 s": (lambda m: ThermalBiasModel(average_s=1e-300).fit(
+        [records.ThermalRecord(T_S, TEMP, GYRO)]), ValueError, "`average_s` (--average-s) must be"),
     # a number given as text: numpy's "ufunc 'isfinite' not supported" before
     "alignment span as text": (lambda m: alignment.coarse_alignment(records.NavRecord(T_S * 0.01, DTH, DV), 0.7,
                                                                      align_s="x"), ValueError, "`align_s` must be"),
@@ -97,3 +105,14 @@ def test_what_is_real_still_goes_through(fitted):
     q = rotation.rotvec_to_quat([0.0, 0.0, np.pi / 2])
     np.testing.assert_allclose(q, [np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)], atol=1e-15)
     assert np.isinf(metrics.drift_reduction(T_S, GYRO, np.zeros_like(GYRO), 10.0)).all()  # no drift left: ∞
+
+
+def test_a_memory_limit_of_nan_is_no_limit_and_refused(tmp_path, capsys):
+    """fit --max-memory-gb nan passed every comparison (no limit at all), exit 0; now refused by name."""
+    from insthermal.cli import main
+
+    p = tmp_path / "cal.csv"
+    records.write_record_csv(p, records.ThermalRecord(T_S, TEMP, GYRO))
+    assert main(["fit", str(p), "--gyro-unit", "rad/s", "--max-memory-gb", "nan", "-o", str(tmp_path / "m.json")]) == 2
+    assert "--max-memory-gb must be a positive number" in capsys.readouterr().err
+    assert not (tmp_path / "m.json").exists()
