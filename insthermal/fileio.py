@@ -241,7 +241,8 @@ def atomic_write(path, write):
     """Write a file through a temporary file beside it, fsync, then rename (all or nothing).
 
     The file gets the mode ``open`` would give it under the umask (a temporary file is created 0600).
-    An existing special file (a device, a pipe) is never replaced.
+    An existing special file (a device, a pipe) is never replaced; a symbolic link is written through to its
+    target, as ``open`` would (a link whose target's directory does not exist is refused).
 
     Parameters
     ----------
@@ -254,6 +255,14 @@ def atomic_write(path, write):
     from pathlib import Path
 
     p = Path(path)
+    if p.is_symlink():
+        # -o given as a link: its target is the file meant (replacing the link by a regular file would leave the
+        # target stale and the link gone); a link to nowhere is named, not followed into a new path
+        target = Path(os.path.realpath(p))
+        if not target.parent.is_dir():
+            raise ValueError(f"{p}: a symbolic link to {os.readlink(p)!r}, whose directory does not exist; nothing "
+                             "written")
+        p = target
     if p.exists() and not stat.S_ISREG(os.stat(p).st_mode):
         raise ValueError(f"{p}: is not a regular file (a device, a pipe or a directory); nothing written")
     d = p.parent if str(p.parent) else Path(".")

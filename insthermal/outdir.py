@@ -113,6 +113,10 @@ def check_output_dir(path, inputs=()):
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise ValueError(f"{p}: exists and is not a directory; OUTDIR must be a directory")
+    if p.is_symlink() and not p.exists():
+        # a dangling link: creating the directory would fail with a bare 'File exists'
+        raise ValueError(f"{p}: a symbolic link to {os.readlink(p)!r}, which does not exist; create that directory, "
+                         "remove the link or give another OUTDIR")
     if not p.is_dir():
         return p
     entries = _walk(p)

@@ -147,6 +147,39 @@ def test_special_files_and_foreign_directories_are_refused(tmp_path):
         check_output_dir(bad)
 
 
+def test_symbolic_links_as_outdirs(tmp_path, capsys):
+    """A link to a directory holding an input is that directory (refused); a link to a previous OUTDIR is that
+    OUTDIR (it runs); a dangling link is named as one — it was a bare '[Errno 17] File exists'."""
+    rec = _nav_csv(tmp_path / "imu.csv")
+    (tmp_path / "here").symlink_to(tmp_path)
+    assert _navigate(rec, tmp_path / "here") == 2
+    assert "OUTDIR holds the input" in capsys.readouterr().err
+    assert _navigate(rec, tmp_path / "o") == 0
+    (tmp_path / "o_link").symlink_to(tmp_path / "o")
+    assert _navigate(rec, tmp_path / "o_link") == 0
+    capsys.readouterr()
+    (tmp_path / "dangling").symlink_to(tmp_path / "nowhere" / "x")
+    assert _navigate(rec, tmp_path / "dangling") == 2
+    assert "a symbolic link to" in capsys.readouterr().err and not (tmp_path / "nowhere").exists()
+
+
+def test_an_output_given_as_a_link_is_written_through_it(tmp_path):
+    """``-o link`` writes the link's target, as ``open`` would (before, the rename replaced the link by a regular
+    file and left the target stale); a link whose target's directory does not exist is refused, nothing written."""
+    target = tmp_path / "models" / "unit7.json"
+    target.parent.mkdir()
+    target.write_text("{}")
+    link = tmp_path / "current.json"
+    link.symlink_to(target)
+    atomic_write(link, lambda fh: fh.write('{"new": 1}'))
+    assert link.is_symlink() and json.loads(target.read_text()) == {"new": 1}
+    dangling = tmp_path / "dangling.json"
+    dangling.symlink_to(tmp_path / "nowhere" / "m.json")
+    with pytest.raises(ValueError, match="whose directory does not exist"):
+        atomic_write(dangling, lambda fh: fh.write("x"))
+    assert dangling.is_symlink() and not (tmp_path / "nowhere").exists()
+
+
 def test_sigterm_mid_run_leaves_nothing_behind(tmp_path):
     rec = _nav_csv(tmp_path / "imu.csv", n=36000, rate=100.0)
     out = tmp_path / "out"
