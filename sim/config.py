@@ -72,6 +72,20 @@ THERMAL_KEYS = {
     "sensor_resolution_c": "sensor_resolution_c", "sensor_noise_c": "sensor_noise_c",
 }
 _NUMVEC = (int, float, list)
+# the physical range of each [thermal] key (beyond, a unit mistake: a 1 GW unit was refused by the fit as "the unit
+# moves", a chamber at 1e300 °C overflowed): key → (low, high, unit)
+THERMAL_RANGES = {
+    "power_w": (0.0, 1e4, "W"), "housing_heat_capacity_jpk": (1e-3, 1e7, "J/K"),
+    "coil_heat_capacity_jpk": (1e-3, 1e7, "J/K"), "housing_to_ambient_kpw": (1e-6, 1e4, "K/W"),
+    "housing_to_coil_kpw": (1e-6, 1e4, "K/W"), "coil_power_fraction": (0.0, 1.0, ""),
+    "sensor_tau_s": (1e-3, 1e6, "s"), "sensor_resolution_c": (0.0, 10.0, "°C"), "sensor_noise_c": (0.0, 10.0, "°C"),
+    "low_c": (-100.0, 200.0, "°C"), "high_c": (-100.0, 200.0, "°C"), "ramp_cpm": (1e-4, 100.0, "°C/min"),
+    "soak_s": (0.0, 1e7, "s"),
+}
+
+
+def _between(lo, hi):
+    return lambda v: lo <= v <= hi
 # the largest magnitude any unit has, per [imu] key (in the key's unit): beyond them a number is a unit mistake, and
 # the error model's arithmetic overflows (a consumer MEMS: turn-on ~1e4 deg/h, ARW ~1 deg/√h, 1e4 ppm, 5e4 µg)
 IMU_TOPS = {
@@ -139,15 +153,16 @@ SCHEMA = {
             "thermal_record": (str, False, None, None),
             "thermal_record_gyro_unit": (str, False, "deg/h", lambda v: v in GYRO_UNITS),
             **{k: (_NUMVEC if vec else _NUM, False, None,
-                   _vec3_or(_within(IMU_TOPS[k], vec or k == "thermal_ref_c")))
+                   _vec3_or(_between(1e-3, IMU_TOPS[k]) if k.endswith("_tau_s") else
+                            _within(IMU_TOPS[k], vec or k == "thermal_ref_c")))
                for k, (_, vec, _u) in IMU_KEYS.items()}},
-    "thermal": {**{k: (_NUM, False, None, _nonneg if k in ("power_w", "sensor_resolution_c", "sensor_noise_c")
-                       else (lambda v: 0 <= v <= 1) if k == "coil_power_fraction" else _pos)
-                   for k in THERMAL_KEYS},
+    "thermal": {**{k: (_NUM, False, None, _between(*THERMAL_RANGES[k][:2])) for k in THERMAL_KEYS},
                 "profile": (str, True, None, lambda v: v in PROFILES),
                 "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
-                "low_c": (_NUM, False, -20.0, None), "high_c": (_NUM, False, 60.0, None),
-                "ramp_cpm": (_NUM, False, 1.0, _pos), "soak_s": (_NUM, False, 1800.0, _nonneg)},
+                "low_c": (_NUM, False, -20.0, _between(*THERMAL_RANGES["low_c"][:2])),
+                "high_c": (_NUM, False, 60.0, _between(*THERMAL_RANGES["high_c"][:2])),
+                "ramp_cpm": (_NUM, False, 1.0, _between(*THERMAL_RANGES["ramp_cpm"][:2])),
+                "soak_s": (_NUM, False, 1800.0, _between(*THERMAL_RANGES["soak_s"][:2]))},
     "calibration": {"duration_s": (_NUM, True, None, _pos), "profile": (str, True, None, lambda v: v in PROFILES),
                     "ambient_c": (_NUM, True, None, lambda v: -60 <= v <= 90),
                     "reference": (str, False, "earth-rate", lambda v: v in ("earth-rate", "mean")),
@@ -196,9 +211,11 @@ _ALLOWED = {
     ("ekf", "tuning"): "'scenario' or 'specification'",
     **{("imu", k): (f"three numbers of magnitude ≤ {t:g}" if k in ("gyro_bias_dph", "accel_bias_ug",
                                                                    "gyro_sf_fixed_ppm") else
-                    (f"magnitude ≤ {t:g} " if IMU_KEYS[k][1] or k == "thermal_ref_c" else f"0 … {t:g} ")
+                    (f"magnitude ≤ {t:g} " if IMU_KEYS[k][1] or k == "thermal_ref_c" else
+                     f"1e-3 … {t:g} " if k.endswith("_tau_s") else f"0 … {t:g} ")
                     + f"({IMU_KEYS[k][2].split(',')[0]}; beyond any unit: check the unit)")
        for k, t in IMU_TOPS.items()},
+    **{("thermal", k): f"{lo:g} … {hi:g} {u}".rstrip() for k, (lo, hi, u) in THERMAL_RANGES.items()},
     ("aiding", "kind"): "'none', 'zupt', 'position' or 'gnss'", ("aiding", "vertical"): "'free' or 'hold'",
     ("compensation", "variants"): "distinct names from " + ", ".join(repr(v) for v in VARIANTS),
     ("compensation", "method"): "'uniform' or 'ols'", ("compensation", "rho"): "0 < rho < 1",
@@ -308,6 +325,10 @@ def parse_scenario(d, name="scenario"):
         raise ScenarioError(f"{name}: calibration.duration_s = {cal['duration_s']:g} s is too short to calibrate "
                             f"the variants {rbf} (at least 600 s of warm-up or chamber data)")
     ar = out["aiding"]["rate_hz"]
+    if ar > run["imu_rate_hz"]:
+        # an aiding epoch is a whole number of IMU samples (1e300 Hz made it zero: a division by zero)
+        raise ScenarioError(f"{name}: aiding.rate_hz = {ar:g} Hz is above run.imu_rate_hz = {run['imu_rate_hz']:g} Hz; "
+                            "the aiding can come at most once per IMU sample")
     # the output series starts one epoch (1/aiding rate) in: a row is the interval ending at its stamp
     need = 120.0 + 1.0 / ar
     if rbf and run["duration_s"] < need:

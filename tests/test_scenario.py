@@ -234,7 +234,13 @@ def test_campaign_aggregates_the_numbers_every_run_has():
 
 
 @pytest.mark.parametrize("key, value", [("imu.gyro_arw_dpsh", "1e12"), ("imu.accel_bias_ug", "[1e15, 0, 0]"),
-                                        ("imu.gyro_turn_on_dph", "1e30"), ("imu.gyro_k1_dph_per_c", "[-1e9, 0, 0]")])
+                                        ("imu.gyro_turn_on_dph", "1e30"), ("imu.gyro_k1_dph_per_c", "[-1e9, 0, 0]"),
+                                        # a sweep of 29 keys at 8 values (232 runs of simulate --set) found these:
+                                        # a zero correlation time divided by zero in the error model; a 1 GW unit
+                                        # was refused by the fit as "the unit moves"; a chamber to 1e300 °C
+                                        ("imu.gyro_bias_instability_tau_s", "0"), ("thermal.power_w", "1e9"),
+                                        ("thermal.high_c", "1e300"), ("thermal.ramp_cpm", "1e-300"),
+                                        ("thermal.housing_to_ambient_kpw", "1e300"), ("thermal.soak_s", "1e300")])
 def test_an_impossible_unit_is_refused_naming_the_key(key, value):
     """Absurd error-model values (a unit mistake) are refused at parse time, naming the key and the bound."""
     from sim.scenario import ScenarioError, load_scenario, with_overrides
@@ -242,6 +248,17 @@ def test_an_impossible_unit_is_refused_naming_the_key(key, value):
     scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml")
     with pytest.raises(ScenarioError, match=re.escape(key) + r".*not a possible value.*(≤|…)"):
         with_overrides(scn, [f"{key}={value}"])
+
+
+def test_aiding_faster_than_the_imu_is_refused():
+    """aiding.rate_hz = 1e300 passed the 'IMU rate a multiple of the aiding rate' check (1e-299 rounds to 0) and
+    ended in a ZeroDivisionError while writing the records."""
+    from sim.scenario import ScenarioError, load_scenario, with_overrides
+
+    scn = load_scenario(SCENARIO_DIR / "static_warmup_zupt.toml")
+    for rate in ("1e300", "200.0"):
+        with pytest.raises(ScenarioError, match=r"aiding.rate_hz = .* is above run.imu_rate_hz"):
+            with_overrides(scn, [f"aiding.rate_hz={rate}", "run.imu_rate_hz=100.0"])
 
 
 def test_a_scenario_file_s_encoding_is_named(tmp_path):
@@ -269,3 +286,17 @@ def test_set_may_give_a_key_the_file_lacks(tmp_path):
     assert scn["run"]["imu_rate_hz"] == 20.0 and scn.name == "s.toml (with --set)"
     with pytest.raises(ScenarioError, match="unknown section \\[rnu\\]; did you mean \\[run\\]"):
         load_scenario(p, ["rnu.imu_rate_hz=20"])
+
+
+def test_the_guides_thermal_ranges_are_the_schemas():
+    """docs/guide.md's [thermal] table says what the parser accepts: each row's last column is THERMAL_RANGES."""
+    from pathlib import Path
+
+    from sim.config import THERMAL_KEYS, THERMAL_RANGES
+
+    rows = {r.split("`")[1]: r for r in (Path(__file__).parents[1] / "docs" / "guide.md").read_text().splitlines()
+            if r.startswith("| `") and r.split("`")[1] in THERMAL_KEYS}
+    assert set(rows) == set(THERMAL_KEYS)
+    for k, r in rows.items():
+        said = [float(x) for x in r.rstrip(" |").rsplit("|", 1)[1].split("…")]
+        assert said == list(THERMAL_RANGES[k][:2]), r
