@@ -70,9 +70,12 @@ def real_array(a, name, where=None):
 
 
 def is_positive_number(x):
-    """A finite real number above 0 (not a bool, a string or an array): what every length, rate and σ must be."""
-    return (isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool | np.bool_)
-            and math.isfinite(x) and x > 0)
+    """A finite real number above 0 (not a bool, a string or an array of several): what every length, rate and σ
+    must be."""
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        x = x[()]
+    return bool(isinstance(x, int | float | np.integer | np.floating) and not isinstance(x, bool | np.bool_)
+                and math.isfinite(x) and x > 0)
 
 
 def check_array(a, shape, name, where):

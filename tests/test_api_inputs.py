@@ -105,6 +105,11 @@ def test_what_is_real_still_goes_through(fitted):
     q = rotation.rotvec_to_quat([0.0, 0.0, np.pi / 2])
     np.testing.assert_allclose(q, [np.sqrt(0.5), 0.0, 0.0, np.sqrt(0.5)], atol=1e-15)
     assert np.isinf(metrics.drift_reduction(T_S, GYRO, np.zeros_like(GYRO), 10.0)).all()  # no drift left: ∞
+    # a 0-d array or a numpy scalar is a number (an array of several is not)
+    np.testing.assert_array_equal(metrics.window_average(T_S, GYRO, np.array(10.0)),
+                                  metrics.window_average(T_S, GYRO, np.float32(10.0)))
+    with pytest.raises(ValueError, match="`window_s` must be"):
+        metrics.window_average(T_S, GYRO, np.array([10.0, 20.0]))
 
 
 def test_a_memory_limit_of_nan_is_no_limit_and_refused(tmp_path, capsys):
