@@ -105,10 +105,12 @@ class EKFConfig:
         # covariance overflows, and the number is a unit mistake
         tops = {"gyro_arw": 0.1, "accel_vrw": 10.0, "pos_sigma_m": 1e7, "vel_sigma_mps": 1e4, "gyro_sf_sigma": 1.0,
                 "gyro_misalignment_sigma": 1.0}
+        from insthermal.screening import is_positive_number
+
         for k, top in tops.items():
             v = getattr(self, k)
-            if not (np.isfinite(v) and v > 0):
-                raise ValueError(f"`{k}` must be positive, got {v!r}")
+            if not is_positive_number(v):  # (True is not a σ of 1)
+                raise ValueError(f"`{k}` must be a positive number, got {v!r}")
             if v > top:
                 raise ValueError(f"`{k}` = {v!r} is beyond any unit (at most {top:g} in SI); check its unit")
         for k, top in (("gyro_bias_sigma", 10.0), ("accel_bias_sigma", 1e3), ("att_sigma_rad", 2 * math.pi),
@@ -133,6 +135,9 @@ class EKFConfig:
         if self.gyro_bias_instability is not None and np.any(np.asarray(self.gyro_bias_instability, float) > 10.0):
             raise ValueError(f"`gyro_bias_instability` = {self.gyro_bias_instability!r} is beyond any unit (at most "
                              "10 rad/s); check its unit")
+        for k in ("scale_factor_states", "misalignment_states", "gyro_bias_instability_states"):
+            if not isinstance(getattr(self, k), bool | np.bool_):
+                raise TypeError(f"`{k}` must be True or False, got {getattr(self, k)!r}")
         tau_bi = np.asarray(self.gyro_bias_instability_tau_s, dtype=float)
         if tau_bi.shape != (3,) or np.any(~(tau_bi >= 1e-3)) or not np.all(np.isfinite(tau_bi)):
             raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 finite numbers ≥ 1e-3 s, got "

@@ -127,9 +127,19 @@ class NavConfig:
 
     def __post_init__(self):
         from insthermal.ekf import ENGINES
+        from insthermal.screening import is_positive_number
 
+        if not isinstance(self.ekf, EKFConfig):
+            raise TypeError(f"`ekf` must be an EKFConfig, got {type(self.ekf).__name__} {self.ekf!r:.60}")
         if self.engine not in ENGINES:
             raise ValueError(f"`engine` must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        for k in ("store_prior", "smooth") + (("use_filter",) if self.use_filter is not None else ()):
+            if not isinstance(getattr(self, k), bool | np.bool_):  # 'abc' or nan read as True
+                raise TypeError(f"`{k}` must be True or False, got {getattr(self, k)!r}")
+        for k in ("covariance_substeps", "nis_window"):
+            v = getattr(self, k)
+            if not (isinstance(v, int | np.integer) and not isinstance(v, bool) and 1 <= v <= 1_000_000):
+                raise ValueError(f"`{k}` must be a whole number 1 … 1e6, got {v!r}")
         tau = np.asarray(self.ekf.gyro_bias_tau_s, dtype=float)
         if isinstance(self.output_interval_s, int | float) and np.any(tau < self.output_interval_s):
             # the propagation steps by up to one output interval: a state that decorrelates within a step is not
@@ -148,14 +158,17 @@ class NavConfig:
                 isinstance(x, int | float) and math.isfinite(x) for x in w) and w[1] > w[0])):
             raise ValueError(f"`align_window_s` must be (start, end) with end > start, or 'auto', got {w!r}")
         if self.init_heading is not None and not (isinstance(self.init_heading, int | float)
+                                                  and not isinstance(self.init_heading, bool)
                                                   and math.isfinite(self.init_heading)
                                                   and abs(self.init_heading) <= 2 * math.pi):
             raise ValueError(f"`init_heading` must be an angle in radians (|ψ| ≤ 2π), got {self.init_heading!r}")
         for k in ("align_s", "output_interval_s", "block_s", "temp_coeff_tau_s", "smoother_memory_gb",
                   "align_max_rate_dps", "align_max_accel_mps2"):
             v = getattr(self, k)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if not is_positive_number(v):  # (True is not 1 s)
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
+        if self.block_s > 1e9:
+            raise ValueError(f"`block_s` = {self.block_s!r} s is beyond 1e9 s (31.7 years)")
         # the covering terms: beyond these bounds (far past any unit: a consumer MEMS drifts 1e-3 rad/s per °C)
         # their noise overflows the covariance, and the number is a unit mistake
         for k, top, unit in (("gyro_bias_temp_coeff", 0.1, "rad/s per °C"),
@@ -168,14 +181,13 @@ class NavConfig:
                 if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > top):
                     raise ValueError(f"`{k}` must be 3 finite numbers of magnitude ≤ {top:g} {unit}, got {v!r}")
         m = self.gyro_sf_misalignment
-        if m is not None and not (isinstance(m, int | float) and math.isfinite(m) and 0 <= m <= 1.0):
+        if m is not None and not (isinstance(m, int | float) and not isinstance(m, bool) and math.isfinite(m)
+                                  and 0 <= m <= 1.0):
             raise ValueError(f"`gyro_sf_misalignment` must be a number in [0, 1] (a fraction, not ppm), got {m!r}")
         for k in ("temp_coeff_tau_s", "rotation_tau_s"):
             v = getattr(self, k)
             if isinstance(v, int | float) and not 1e-3 <= v <= 1e9:
                 raise ValueError(f"`{k}` = {v!r} s is outside 1e-3 … 1e9 s (a millisecond to 31.7 years)")
-        if int(self.covariance_substeps) != self.covariance_substeps or self.covariance_substeps < 1:
-            raise ValueError(f"`covariance_substeps` must be a positive integer, got {self.covariance_substeps!r}")
         for k, n in (("init_llh", 3), ("init_v_n", 3), ("init_rpy", 3)):
             v = getattr(self, k)
             if v is not None:

@@ -7,6 +7,8 @@ Each case was a defect in a 642-call campaign over the public functions before t
 error, a silent conversion or a non-finite result.
 """
 
+import re
+
 import numpy as np
 import pytest
 
@@ -121,3 +123,32 @@ def test_a_memory_limit_of_nan_is_no_limit_and_refused(tmp_path, capsys):
     assert main(["fit", str(p), "--gyro-unit", "rad/s", "--max-memory-gb", "nan", "-o", str(tmp_path / "m.json")]) == 2
     assert "--max-memory-gb must be a positive number" in capsys.readouterr().err
     assert not (tmp_path / "m.json").exists()
+
+
+@pytest.mark.parametrize("field, value, exc, text", [
+    # a 676-case campaign over every NavConfig and EKFConfig field through navigate(): 20 tracebacks, and booleans,
+    # text and NaN taken for numbers or flags
+    ("ekf", {"gyro_arw": 1e-4}, TypeError, "`ekf` must be an EKFConfig, got dict"),
+    ("ekf", None, TypeError, "`ekf` must be an EKFConfig"),
+    ("covariance_substeps", float("inf"), ValueError, "`covariance_substeps` must be a whole number"),
+    ("nis_window", 0.0, ValueError, "`nis_window` must be a whole number"),
+    ("block_s", 1e300, ValueError, "`block_s` = 1e+300 s is beyond 1e9 s"),
+    ("smooth", "abc", TypeError, "`smooth` must be True or False"),
+    ("store_prior", float("nan"), TypeError, "`store_prior` must be True or False"),
+    ("output_interval_s", True, ValueError, "`output_interval_s` must be a positive number"),
+    ("init_heading", True, ValueError, "`init_heading` must be an angle"),
+])
+def test_a_navigator_configuration_field_of_the_wrong_kind_is_refused(field, value, exc, text):
+    from insthermal.navconfig import NavConfig
+
+    with pytest.raises(exc, match=re.escape(text)):
+        NavConfig(**{field: value})
+
+
+def test_an_ekf_configuration_flag_or_sigma_of_the_wrong_kind_is_refused():
+    from insthermal.ekfconfig import EKFConfig
+
+    with pytest.raises(TypeError, match="`scale_factor_states` must be True or False"):
+        EKFConfig(scale_factor_states="yes")
+    with pytest.raises(ValueError, match="`gyro_arw` must be a positive number"):
+        EKFConfig(gyro_arw=True)
