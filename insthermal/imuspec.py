@@ -174,7 +174,7 @@ def mounting_matrix(sec, where="mounting"):
     for i, a in enumerate(v):
         s = a.strip().lower()
         sign = -1.0 if s.startswith("-") else 1.0
-        s = s.lstrip("+-")
+        s = s[1:] if s[:1] in ("+", "-") else s  # one sign at most: "--x" is a typo, not +x or −x
         if s not in _AXES:
             raise ValueError(f"{where}.axes[{i}]: {a!r} is not a body axis (x, y, z, optionally signed)")
         C[_AXES[s], i] = sign

@@ -84,6 +84,11 @@ def test_missing_keys_units_encoding_and_mounting(tmp_path):
         mounting_matrix({"axes": ["x", "y", "-z"]})
     with pytest.raises(ValueError, match="twice"):
         mounting_matrix({"axes": ["x", "x", "z"]})
+    # one sign at most: "--x" had been read as −x (and "+-x" as +x)
+    for typo in ("--x", "+-x", "-+x"):
+        with pytest.raises(ValueError, match=r"is not a body axis"):
+            mounting_matrix({"axes": [typo, "y", "z"]})
+    assert np.array_equal(mounting_matrix({"axes": ["+x", "+y", "+z"]}), np.eye(3))
     R = mounting_matrix({"rpy_deg": [0, 0, 90]})
     assert np.allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)
 
