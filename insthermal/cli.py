@@ -25,7 +25,7 @@ import warnings
 import numpy as np
 
 from insthermal import interrupts
-from insthermal.cliargs import HelpFormatter, _join_negative_values, _missing_inputs  # noqa: F401
+from insthermal.cliargs import HelpFormatter, _empty_values, _join_negative_values, _missing_inputs  # noqa: F401
 from insthermal.metrics import drift_stats
 from insthermal.model import INPUTS, ExtrapolationWarning, ThermalBiasModel
 from insthermal.records import RecordWarning, check_outputs, read_record_csv
@@ -583,7 +583,8 @@ def _cmd_demo(a):
 def main(argv=None):
     """Entry point of the ``insthermal`` console script."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
-    a = build_parser().parse_args(argv)
+    parser = build_parser()
+    a = parser.parse_args(argv)
     from insthermal.navcli import cmd_compare, cmd_navigate
 
     cmds = {"fit": _cmd_fit, "compensate": _cmd_compensate, "evaluate": _cmd_evaluate,
@@ -594,6 +595,7 @@ def main(argv=None):
         with interrupts.handled(), warnings.catch_warnings():
             warnings.simplefilter("always", RecordWarning)
             warnings.showwarning = lambda m, *args, **kw: print(f"warning: {m}", file=sys.stderr)
+            _empty_values(a, parser)
             _missing_inputs(a)
             return cmds[a.cmd](a)
     except (ValueError, OSError, RuntimeError) as e:

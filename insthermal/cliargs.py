@@ -45,6 +45,19 @@ _INPUTS = {"fit": {"records": "RECORD.csv"}, "compensate": {"record": "RECORD.cs
            "compare": {"solution": "SOLUTION.csv", "truth": "TRUTH.csv"}, "simulate": {"scenario": "SCENARIO"}}
 
 
+def _empty_values(a, parser):
+    """An option given an empty value (``--imu ""``, ``-m "$UNSET"``), named: it would otherwise read as the option
+    not given at all — a run without its specification, model or recalibration, exit 0."""
+    import argparse
+
+    sub = next(x for x in parser._actions if isinstance(x, argparse._SubParsersAction)).choices[a.cmd]
+    for act in sub._actions:
+        v = getattr(a, act.dest, None) if act.option_strings else None
+        for x in v if isinstance(v, list) else [v]:
+            if isinstance(x, str) and not x.strip():
+                raise ValueError(f"{'/'.join(act.option_strings)}: an empty value; give one, or leave the option out")
+
+
 def _missing_inputs(a):
     """A missing input file, named with the option that gave it (before any work)."""
     import os

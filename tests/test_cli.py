@@ -230,3 +230,17 @@ def test_a_missing_file_is_named_with_its_option(tmp_path, monkeypatch, capsys, 
     err = capsys.readouterr().err
     assert named in err and "Errno" not in err
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("opt", ["--imu", "-m", "--recalibrate", "--columns", "--position"])
+def test_an_option_given_an_empty_value_is_refused_by_name(tmp_path, capsys, opt):
+    """``--imu ""`` (a shell variable never set) ran as if no specification were given, and ``--recalibrate ""`` and
+    ``--columns ""`` as if those were not: exit 0 on defaults nobody chose. Now refused, naming the option."""
+    from conftest import static_nav_csv
+
+    rec = static_nav_csv(tmp_path / "imu.csv", n=300, temp_c=25.0)
+    rc = main(["navigate", str(rec), "--init-llh", "40,116,0", "--zupt", "all", "--align-s", "10", opt, "",
+               "-o", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "an empty value" in err and opt in err, err
+    assert not (tmp_path / "o").exists()
