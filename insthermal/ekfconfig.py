@@ -14,6 +14,22 @@ import numpy as np
 __all__ = ["EKFConfig"]
 
 
+COVERING_TOPS = {"gyro_bias_temp_coeff": (0.1, "rad/s per °C"),
+                 "gyro_bias_temp_coeff_extrapolated": (0.1, "rad/s per °C"),
+                 "accel_bias_temp_coeff": (1.0, "m/s² per °C"),
+                 "gyro_bias_rate_coeff": (100.0, "rad/s per °C/s")}
+"""The covering coefficients' largest magnitude, SI, and its unit: far past any unit (a consumer MEMS drifts 1e-3 rad/s
+per °C); beyond, their noise overflows the covariance, and the number is a unit mistake."""
+
+MIN_CORRELATION_S = 1e-3
+"""The shortest correlation time of a bias state, s: below it the Gauss–Markov noise 2σ²/τ overflows the covariance,
+and no bias decorrelates that fast (it is white noise at any IMU rate)."""
+
+GYRO_BIAS_TOP_RPS = 10.0
+"""The largest gyro bias σ or instability any unit has (a consumer MEMS: 0.2 rad/s), rad/s; above it the number is
+a unit mistake."""
+
+
 @dataclass(frozen=True)
 class EKFConfig:
     """Noise and initial uncertainty (SI).
@@ -105,7 +121,7 @@ class EKFConfig:
         # covariance overflows, and the number is a unit mistake
         tops = {"gyro_arw": 0.1, "accel_vrw": 10.0, "pos_sigma_m": 1e7, "vel_sigma_mps": 1e4, "gyro_sf_sigma": 1.0,
                 "gyro_misalignment_sigma": 1.0}
-        from insthermal.screening import is_positive_number
+        from insthermal.screening import bound_text, is_positive_number
 
         for k, top in tops.items():
             v = getattr(self, k)
@@ -113,35 +129,33 @@ class EKFConfig:
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
             if v > top:
                 raise ValueError(f"`{k}` = {v!r} is beyond any unit (at most {top:g} in SI); check its unit")
-        for k, top in (("gyro_bias_sigma", 10.0), ("accel_bias_sigma", 1e3), ("att_sigma_rad", 2 * math.pi),
-                       ("gyro_bias_tau_s", math.inf)):
+        for k, top in (("gyro_bias_sigma", GYRO_BIAS_TOP_RPS), ("accel_bias_sigma", 1e3),
+                       ("att_sigma_rad", 2 * math.pi), ("gyro_bias_tau_s", math.inf)):
             v = np.asarray(getattr(self, k), dtype=float)
             if v.shape != (3,) or np.any(~(v > 0)):
                 raise ValueError(f"`{k}` must be 3 positive numbers, got {getattr(self, k)!r}")
             if np.any(v > top):
                 raise ValueError(f"`{k}` = {getattr(self, k)!r} is beyond any unit (at most {top:g} in SI); check "
                                  "its unit")
-        if self.gyro_rate_coeff_sigma is not None:
-            v = np.asarray(self.gyro_rate_coeff_sigma, dtype=float)
-            if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > 100.0):
-                raise ValueError(f"`gyro_rate_coeff_sigma` must be 3 positive numbers ≤ 100 rad/s per °C/s, got "
-                                 f"{self.gyro_rate_coeff_sigma!r}")
-        if self.accel_temp_coeff_sigma is not None:
-            v = np.asarray(self.accel_temp_coeff_sigma, dtype=float)
-            # a prior σ of zero would make the covariance singular; above 1 m/s²/°C it is a unit mistake
-            if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > 1.0):
-                raise ValueError(f"`accel_temp_coeff_sigma` must be 3 positive numbers ≤ 1 m/s²/°C, got "
-                                 f"{self.accel_temp_coeff_sigma!r}")
-        if self.gyro_bias_instability is not None and np.any(np.asarray(self.gyro_bias_instability, float) > 10.0):
+        # the coefficient states' prior σ: a zero would make the covariance singular; their bound is the covering
+        # coefficients' (a unit mistake beyond it)
+        for k, cover in (("gyro_rate_coeff_sigma", "gyro_bias_rate_coeff"),
+                         ("accel_temp_coeff_sigma", "accel_bias_temp_coeff")):
+            if getattr(self, k) is not None:
+                v, (top, unit) = np.asarray(getattr(self, k), dtype=float), COVERING_TOPS[cover]
+                if v.shape != (3,) or np.any(~(v > 0)) or np.any(v > top):
+                    raise ValueError(f"`{k}` must be 3 positive numbers ≤ {top:g} {unit}, got {getattr(self, k)!r}")
+        if self.gyro_bias_instability is not None and np.any(np.asarray(self.gyro_bias_instability, float)
+                                                             > GYRO_BIAS_TOP_RPS):
             raise ValueError(f"`gyro_bias_instability` = {self.gyro_bias_instability!r} is beyond any unit (at most "
-                             "10 rad/s); check its unit")
+                             f"{GYRO_BIAS_TOP_RPS:g} rad/s); check its unit")
         for k in ("scale_factor_states", "misalignment_states", "gyro_bias_instability_states"):
             if not isinstance(getattr(self, k), bool | np.bool_):
                 raise TypeError(f"`{k}` must be True or False, got {getattr(self, k)!r}")
         tau_bi = np.asarray(self.gyro_bias_instability_tau_s, dtype=float)
-        if tau_bi.shape != (3,) or np.any(~(tau_bi >= 1e-3)) or not np.all(np.isfinite(tau_bi)):
-            raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 finite numbers ≥ 1e-3 s, got "
-                             f"{self.gyro_bias_instability_tau_s!r}")
+        if tau_bi.shape != (3,) or np.any(~(tau_bi >= MIN_CORRELATION_S)) or not np.all(np.isfinite(tau_bi)):
+            raise ValueError(f"`gyro_bias_instability_tau_s` must be 3 finite numbers ≥ "
+                             f"{bound_text(MIN_CORRELATION_S)} s, got {self.gyro_bias_instability_tau_s!r}")
         for k in ("gyro_bias_rw",) + (("accel_bias_rw",) if self.accel_bias_rw is not None else ()) + (
                 ("gyro_bias_instability",) if self.gyro_bias_instability is not None else ()):
             rw = np.asarray(getattr(self, k), dtype=float)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from insthermal.screening import is_positive_number, real_array
+from insthermal.screening import check_square_safe, is_positive_number, real_array
 
 __all__ = [
     "normalised_mse",
@@ -28,9 +28,7 @@ def _series(x, name, rows=None, ndims=(1, 2)):
     if bad.any():
         raise ValueError(f"`{name}` is not finite at row {int(np.flatnonzero(bad)[0])} (0-based) and "
                          f"{int(bad.sum()) - 1} more")
-    if float(np.max(np.abs(a))) > 1e150:
-        raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond 1e150, where their "
-                         "squares leave the float range")
+    check_square_safe(a, name)
     return a
 
 

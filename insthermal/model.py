@@ -25,7 +25,7 @@ import numpy as np
 from insthermal.rbf import RBFNetwork
 from insthermal.records import ThermalRecord, block_average, temperature_rate
 from insthermal.residual import _check_residual, check_calibration_data
-from insthermal.screening import is_positive_number
+from insthermal.screening import is_positive_number, real_array
 from insthermal.units import gyro_unit_factor
 
 __all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS", "as_records"]
@@ -185,8 +185,6 @@ class ThermalBiasModel:
         temp_rate_cps : array_like, shape (N,), optional
             Temperature rate, °C/s.
         """
-        from insthermal.screening import real_array
-
         T = real_array(temp_c, "temp_c")
         if T.ndim != 1:
             raise ValueError(f"`temp_c` must have shape (N,), got {T.shape}")

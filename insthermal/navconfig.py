@@ -12,6 +12,10 @@ from typing import Callable
 import numpy as np
 
 from insthermal.ekf import EKFConfig
+from insthermal.ekfconfig import COVERING_TOPS, MIN_CORRELATION_S
+
+WALK_TAU_S = (MIN_CORRELATION_S, 1e9)
+"""A covering walk's correlation time, s: a millisecond to 31.7 years (beyond, its noise overflows or vanishes)."""
 
 __all__ = ["NavConfig"]
 
@@ -127,7 +131,7 @@ class NavConfig:
 
     def __post_init__(self):
         from insthermal.ekf import ENGINES
-        from insthermal.screening import is_positive_number
+        from insthermal.screening import bound_text, is_positive_number
 
         if not isinstance(self.ekf, EKFConfig):
             raise TypeError(f"`ekf` must be an EKFConfig, got {type(self.ekf).__name__} {self.ekf!r:.60}")
@@ -169,12 +173,7 @@ class NavConfig:
                 raise ValueError(f"`{k}` must be a positive number, got {v!r}")
         if self.block_s > 1e9:
             raise ValueError(f"`block_s` = {self.block_s!r} s is beyond 1e9 s (31.7 years)")
-        # the covering terms: beyond these bounds (far past any unit: a consumer MEMS drifts 1e-3 rad/s per °C)
-        # their noise overflows the covariance, and the number is a unit mistake
-        for k, top, unit in (("gyro_bias_temp_coeff", 0.1, "rad/s per °C"),
-                             ("gyro_bias_temp_coeff_extrapolated", 0.1, "rad/s per °C"),
-                             ("accel_bias_temp_coeff", 1.0, "m/s² per °C"),
-                             ("gyro_bias_rate_coeff", 100.0, "rad/s per °C/s")):
+        for k, (top, unit) in COVERING_TOPS.items():
             v = getattr(self, k)
             if v is not None:
                 a = np.asarray(v, dtype=float)
@@ -186,8 +185,9 @@ class NavConfig:
             raise ValueError(f"`gyro_sf_misalignment` must be a number in [0, 1] (a fraction, not ppm), got {m!r}")
         for k in ("temp_coeff_tau_s", "rotation_tau_s"):
             v = getattr(self, k)
-            if isinstance(v, int | float) and not 1e-3 <= v <= 1e9:
-                raise ValueError(f"`{k}` = {v!r} s is outside 1e-3 … 1e9 s (a millisecond to 31.7 years)")
+            if isinstance(v, int | float) and not WALK_TAU_S[0] <= v <= WALK_TAU_S[1]:
+                raise ValueError(f"`{k}` = {v!r} s is outside {bound_text(WALK_TAU_S[0])} … "
+                                 f"{bound_text(WALK_TAU_S[1])} s (a millisecond to 31.7 years)")
         for k, n in (("init_llh", 3), ("init_v_n", 3), ("init_rpy", 3)):
             v = getattr(self, k)
             if v is not None:

@@ -33,6 +33,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from insthermal.screening import check_square_safe, real_array
+
 __all__ = ["gaussian_design", "ols_forward_select", "RBFNetwork"]
 
 
@@ -199,7 +201,6 @@ MAX_CENTERS_FILE = 10_000
 """Largest number of centres a model file may hold (a fit with more is not a temperature model)."""
 
 
-_SQUARE_SAFE = 1e150
 # a Gaussian this wide is flat to 1e-12 over the normalised inputs (−1 … 1): every centre the same column, and
 # beyond 1e150 its square overflows
 _MAX_WIDTH = 1e6
@@ -269,8 +270,6 @@ class RBFNetwork:
 
     @staticmethod
     def _as_x(x, name="x"):
-        from insthermal.screening import real_array
-
         a = real_array(x, name)
         if a.ndim == 1:
             a = a[:, None]
@@ -278,10 +277,7 @@ class RBFNetwork:
             raise ValueError(f"`{name}` must have shape (N,) or (N, d), got {np.shape(x)}")
         if not np.all(np.isfinite(a)):
             raise ValueError(f"`{name}` contains {int((~np.isfinite(a)).sum())} non-finite values")
-        if a.size and float(np.max(np.abs(a))) > _SQUARE_SAFE:
-            # the design's squared distances would overflow to inf and the fit to NaN
-            raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond "
-                             f"{_SQUARE_SAFE:g}, where their squares leave the float range")
+        check_square_safe(a, name)  # the design's squared distances would overflow, and the fit be NaN
         return a
 
     def _forced(self, x, groups):

@@ -55,7 +55,7 @@ from insthermal.screening import (  # noqa: F401  (re-exported)
     as_float,
     check_array,
     check_plausible_rate,
-    check_range,
+    check_time_range,
     check_times,
     find_gaps,
     find_glitches,
@@ -121,8 +121,7 @@ def validate_series(t_s, temp_c, gyro, name="record", drop_nonfinite=False):
         t, T, g = t[keep], T[keep], g[keep]
     if t.size < 2:
         raise ValueError(f"{name}: needs at least 2 valid samples, got {t.size}")
-    check_range(t, "time_s", f"{name}: `time_s`", rows=True)
-    check_range(t[-1] - t[0], "record_span_s", f"{name}: `time_s`")
+    check_time_range(t, f"{name}: `time_s`")
     dt = np.diff(t)
     if np.any(dt <= 0):
         k = np.flatnonzero(dt <= 0)

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numba import njit
 
+from insthermal.screening import check_square_safe, real_array
+
 __all__ = [
     "skew",
     "quat_mult",
@@ -234,8 +236,6 @@ def _many_dcm_to_euler(c):
 
 
 def _as(x, tail, name):
-    from insthermal.screening import real_array
-
     a = real_array(x, name)
     if a.shape[-len(tail):] != tail or a.ndim not in (len(tail), len(tail) + 1):
         shp = ", ".join(str(t) for t in tail)
@@ -243,10 +243,7 @@ def _as(x, tail, name):
         raise ValueError(f"`{name}` must have shape {one} or (N, {shp}), got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"`{name}` contains non-finite values")
-    if a.size and float(np.max(np.abs(a))) > 1e150:
-        # an angle or a quaternion component this large has no rotation its squares can represent
-        raise ValueError(f"`{name}` holds values up to {float(np.max(np.abs(a))):.3g}, beyond 1e150, where their "
-                         "squares leave the float range")
+    check_square_safe(a, name)  # no rotation of an angle this large can be formed from its squares
     return a, a.ndim == len(tail)
 
 

@@ -11,8 +11,9 @@ import warnings
 
 import numpy as np
 
-__all__ = ["RecordWarning", "row_spans", "real_array", "is_positive_number", "check_array", "check_times",
-           "find_gaps", "GLITCH_POLICIES", "find_glitches", "screen_glitches", "check_plausible_rate"]
+__all__ = ["RecordWarning", "row_spans", "real_array", "is_positive_number", "bound_text", "check_square_safe",
+           "SQUARE_SAFE", "check_array", "check_times", "check_time_range", "find_gaps", "GLITCH_POLICIES",
+           "find_glitches", "screen_glitches", "check_plausible_rate"]
 
 
 class RecordWarning(UserWarning):
@@ -60,13 +61,32 @@ def real_array(a, name, where=None):
         raise TypeError(f"{pre}`{name}` is complex ({arr.dtype}); give real numbers (its .real, if that is meant)")
     if kind == "b":
         raise TypeError(f"{pre}`{name}` is boolean, not numbers")
-    if kind not in "iuf":
-        try:
-            arr = np.asarray(arr, dtype=float)
-        except (TypeError, ValueError) as e:
-            raise TypeError(f"{pre}`{name}` must be numbers, got {arr.dtype} ({str(e)[:60]})") from None
-    arr = np.asarray(arr, dtype=float)
+    try:
+        arr = np.asarray(arr, dtype=float)
+    except (TypeError, ValueError) as e:  # (objects, text cells)
+        raise TypeError(f"{pre}`{name}` must be numbers, got {arr.dtype} ({str(e)[:60]})") from None
     return arr if arr.flags.c_contiguous else np.ascontiguousarray(arr)  # (ascontiguousarray makes a scalar 1-D)
+
+
+SQUARE_SAFE = 1e150
+"""Largest magnitude whose square stays in the float range (a sum of squares, a norm, a Gaussian's exponent)."""
+
+
+def check_square_safe(a, name):
+    """Refuse a finite array holding values beyond :data:`SQUARE_SAFE`, naming ``name``: their squares would
+    overflow to inf, and what is computed from them to NaN."""
+    top = float(np.max(np.abs(a))) if np.size(a) else 0.0
+    if top > SQUARE_SAFE:
+        raise ValueError(f"`{name}` holds values up to {top:.3g}, beyond {bound_text(SQUARE_SAFE)}, where their "
+                         "squares leave the float range")
+
+
+def bound_text(x):
+    """A bound as the messages and the guide write it: 0.1, 100, 1e-3, 1e9 (not Python's 0.001 or 1e+09)."""
+    if x == 0 or 1e-2 <= abs(x) < 1e4:
+        return f"{x:g}"
+    mant, exp = f"{x:e}".split("e")
+    return f"{float(mant):g}e{int(exp)}"
 
 
 def is_positive_number(x):
@@ -92,8 +112,7 @@ def check_times(t, where, what="time_s"):
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise ValueError(f"{where}: `{what}` is not finite at row {k + 2} (1-based, header = row 1)")
-    check_range(t, "time_s", f"{where}: `{what}`", rows=True)
-    check_range(t[-1] - t[0], "record_span_s", f"{where}: `{what}`")
+    check_time_range(t, f"{where}: `{what}`")
     d = np.diff(t)
     if np.any(d <= 0):
         k = int(np.flatnonzero(d <= 0)[0])
@@ -294,6 +313,13 @@ LIMITS = {
     "record_span_s": (0.0, 1.0e9, "s (31.7 years; is the time column in seconds?)"),
 }
 """Physical ranges of what insthermal reads and writes (SI inside; the messages say the unit)."""
+
+
+def check_time_range(t, where):
+    """Finite time stamps ``t`` (N,) in seconds: each within ``LIMITS['time_s']`` and their span within
+    ``LIMITS['record_span_s']`` (a UNIX time in ms, µs or ns is not seconds)."""
+    check_range(t, "time_s", where, rows=True)
+    check_range(t[-1] - t[0], "record_span_s", where)
 
 
 def check_range(values, what, where, rows=None, deg=False):

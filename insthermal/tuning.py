@@ -31,6 +31,8 @@ import math
 
 import numpy as np
 
+from insthermal.ekfconfig import COVERING_TOPS, GYRO_BIAS_TOP_RPS, MIN_CORRELATION_S
+from insthermal.screening import bound_text
 from insthermal.units import ARW_DPSH_TO_RPSS, DEG, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 
 __all__ = ["filter_values", "nav_config", "config_from_values", "DEFAULTS", "GYROCOMPASS_LIMIT_DEG", "mount",
@@ -90,52 +92,15 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     turn_on, bi, tc = spec.gyro_turn_on_bias_dph, spec.gyro_bias_instability_dph, spec.gyro_bias_temp_coeff_dph_per_c
     T = None if temp_c is None else np.asarray(temp_c, dtype=float)
     span = float(np.percentile(T, 99.5) - np.percentile(T, 0.5)) if T is not None and T.size else None
-    res = getattr(model, "residual_", None) if model is not None else None
-    if res is not None and "cv_rms_dph" not in res:
-        res = None  # the fit could not hold data out: nothing measured
     if model is None:
-        const = np.full(3, turn_on)
-        if span is not None:
-            # the thermal drift is the walk's: (k·|dT/dt|)²·τ with τ the longest one-way temperature run adds up to
-            # (k·ΔT)² over that run — the datasheet bound of the drift, reached where the temperature has gone
-            slow = np.zeros(3)
-            why["gyro_bias_sigma"] = ("spec turn-on bias; the thermal drift is covered by the walk "
-                                      "bias_temp_coeff × |dT/dt|")
-        else:
-            slow = np.full(3, tc * _WARMUP_SPAN_C)
-            why["gyro_bias_sigma"] = f"spec turn-on bias ⊕ bias_temp_coeff × {_WARMUP_SPAN_C:g} °C (no temperature)"
-        walk = np.full(3, tc)
-        why["gyro_temp_coeff"] = "spec gyro.bias_temp_coeff_dph_per_c (no thermal model)"
+        const, slow, walk = _datasheet_terms(turn_on, tc, span)
         rate_k = None
+        why["gyro_bias_sigma"] = ("spec turn-on bias; the thermal drift is covered by the walk bias_temp_coeff × "
+                                  "|dT/dt|" if span is not None else
+                                  f"spec turn-on bias ⊕ bias_temp_coeff × {_WARMUP_SPAN_C:g} °C (no temperature)")
+        why["gyro_temp_coeff"] = "spec gyro.bias_temp_coeff_dph_per_c (no thermal model)"
     else:
-        level_known = getattr(model, "reference_", "run-mean") == "given"
-        if level_known:
-            const = np.full(3, math.sqrt(2) * turn_on)
-        else:
-            # fitted against each run's mean (no reference rate): the model's level is the calibration run's mean
-            # bias, which nothing in the file measures — its turn-on draw and its thermal bias over the calibrated
-            # range, bounded by the datasheet's coefficient × the range's distance from the temperature datasheets
-            # quote the bias at (told the turn-on alone, a parked unit's yaw erred 0.63° against a σ of 0.07°)
-            lo, hi = float(model.x_lo_[0]), float(model.x_hi_[0])
-            level = tc * max(abs(lo - _DATASHEET_T_C), abs(hi - _DATASHEET_T_C))
-            const = np.full(3, math.hypot(math.sqrt(2) * turn_on, level))
-        if res is None:
-            # a model that does not say how wrong it is is trusted no more than the datasheet
-            slow = np.full(3, tc * (span if span is not None else _WARMUP_SPAN_C))
-            walk = np.full(3, tc)
-            rate_k = None
-            why["gyro_bias_sigma"] = "the model has no measured residual: as without a model"
-            why["gyro_temp_coeff"] = "the model has no measured residual: spec bias_temp_coeff"
-        else:
-            const, slow, walk, rate_k = _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why)
-            # an axis the model leaves uncompensated, or whose fit measured nothing, is covered as without a model
-            bare = ~(np.isfinite(slow) & np.isfinite(walk))
-            if bare.any():
-                const = np.where(bare, turn_on, const)
-                slow = np.where(bare, 0.0 if span is not None else tc * _WARMUP_SPAN_C, slow)
-                walk = np.where(bare, tc, walk)
-                why["gyro_bias_sigma"] += (f"; axis {', '.join(a for a, b in zip('xyz', bare, strict=True) if b)}: "
-                                           "no model or nothing measured, as without a model")
+        const, slow, walk, rate_k = _model_terms(spec, model, T, t_s, span, why)
         v["gyro_temp_coeff_extrapolated"] = _fmt(np.full(3, tc))
         why["gyro_temp_coeff_extrapolated"] = "spec gyro.bias_temp_coeff_dph_per_c (outside the calibrated range)"
     slow_max, const_max = float(np.max(slow)), float(np.max(const))
@@ -196,6 +161,48 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     return v, why
 
 
+def _datasheet_terms(turn_on, tc, span):
+    """The residual state's constant, slow part and walk (3,) each, deg/h, without a model (or on an axis the model
+    leaves bare): the turn-on bias; the thermal drift is the walk's — (k·abs(dT/dt))²·τ with τ the longest one-way
+    temperature run adds up to (k·ΔT)² over that run, the datasheet bound of the drift — or, where the record has
+    no temperature, a warm-up's worth in the slow part."""
+    return np.full(3, turn_on), np.full(3, 0.0 if span is not None else tc * _WARMUP_SPAN_C), np.full(3, tc)
+
+
+def _model_terms(spec, model, T, t_s, span, why):
+    """The residual state's constant, slow part, walk (3,) each, deg/h, and rate coefficient (or None) of a record
+    navigated with ``model``: its unknown level, and what its fit measured of its own error."""
+    turn_on, bi, tc = spec.gyro_turn_on_bias_dph, spec.gyro_bias_instability_dph, spec.gyro_bias_temp_coeff_dph_per_c
+    res = getattr(model, "residual_", None)
+    if res is not None and "cv_rms_dph" not in res:
+        res = None  # the fit could not hold data out: nothing measured
+    level_known = getattr(model, "reference_", "run-mean") == "given"
+    if level_known:
+        const = np.full(3, math.sqrt(2) * turn_on)
+    else:
+        # fitted against each run's mean (no reference rate): the model's level is the calibration run's mean
+        # bias, which nothing in the file measures — its turn-on draw and its thermal bias over the calibrated
+        # range, bounded by the datasheet's coefficient × the range's distance from the temperature datasheets
+        # quote the bias at (told the turn-on alone, a parked unit's yaw erred 0.63° against a σ of 0.07°)
+        lo, hi = float(model.x_lo_[0]), float(model.x_hi_[0])
+        level = tc * max(abs(lo - _DATASHEET_T_C), abs(hi - _DATASHEET_T_C))
+        const = np.full(3, math.hypot(math.sqrt(2) * turn_on, level))
+    if res is None:
+        # a model that does not say how wrong it is is trusted no more than the datasheet
+        why["gyro_bias_sigma"] = "the model has no measured residual: as without a model"
+        why["gyro_temp_coeff"] = "the model has no measured residual: spec bias_temp_coeff"
+        return const, np.full(3, tc * (span if span is not None else _WARMUP_SPAN_C)), np.full(3, tc), None
+    const, slow, walk, rate_k = _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why)
+    # an axis the model leaves uncompensated, or whose fit measured nothing, is covered as without a model
+    bare = ~(np.isfinite(slow) & np.isfinite(walk))
+    if bare.any():
+        d_const, d_slow, d_walk = _datasheet_terms(turn_on, tc, span)
+        const, slow, walk = np.where(bare, d_const, const), np.where(bare, d_slow, slow), np.where(bare, d_walk, walk)
+        why["gyro_bias_sigma"] += (f"; axis {', '.join(a for a, b in zip('xyz', bare, strict=True) if b)}: "
+                                   "no model or nothing measured, as without a model")
+    return const, slow, walk, rate_k
+
+
 def _measured_terms(res, model, T, t_s, const, bi, tc, level_known, why):
     """The residual state's constant, slow part, walk and rate coefficient from what the model's fit measured of
     its own error (its ``residual`` block) and the record's start against the calibration ambients."""
@@ -246,15 +253,15 @@ def _positive(v, flag):
     return v
 
 
-def _coeffs(text, flag, factor, top_si=None, unit=""):
-    """'K' or 'K,K,K' (non-negative) → (3,) in SI; None stays None. Above ``top_si`` (far past any unit, where the
-    covering noise would overflow the covariance) refused in the option's own unit."""
+def _coeffs(text, flag, factor, field, unit):
+    """'K' or 'K,K,K' (non-negative, in ``unit``) → (3,) in SI; None stays None. Above NavConfig's bound for
+    ``field`` (``COVERING_TOPS``) refused in the option's own unit."""
     if text is None:
         return None
     out = axes_values(text, flag, factor, positive=False)
-    if top_si is not None and max(out) > top_si:
-        raise ValueError(f"{flag} = {text!r} is beyond any unit (at most {top_si / factor:.6g} {unit}); check its "
-                         "unit")
+    top = COVERING_TOPS[field][0]
+    if max(out) > top:
+        raise ValueError(f"{flag} = {text!r} is beyond any unit (at most {top / factor:.6g} {unit}); check its unit")
     return out
 
 
@@ -271,9 +278,12 @@ def _tau_or_auto(text, flag):
 
 
 def _walk_tau(v, flag):
-    """A covering walk's τ, s: a millisecond to 31.7 years (beyond, its noise overflows or vanishes)."""
-    if not 1e-3 <= v <= 1e9:
-        raise ValueError(f"{flag} = {v!r} s is outside 1e-3 … 1e9 s (a millisecond to 31.7 years)")
+    """A covering walk's τ, s, within NavConfig's ``WALK_TAU_S``."""
+    from insthermal.navconfig import WALK_TAU_S
+
+    if not WALK_TAU_S[0] <= v <= WALK_TAU_S[1]:
+        raise ValueError(f"{flag} = {v!r} s is outside {bound_text(WALK_TAU_S[0])} … {bound_text(WALK_TAU_S[1])} s "
+                         "(a millisecond to 31.7 years)")
     return v
 
 
@@ -332,11 +342,10 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
               "accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_sf_sigma", "gyro_misalignment_sigma"):
         _positive(v[k], "--" + k.replace("_", "-"))
     for k in ("accel_bias_tau_s", "gyro_bias_instability_tau_s", "gyro_bias_tau_s"):
-        # as for a specification's correlation times: under a millisecond the Gauss–Markov noise 2σ²/τ overflows
-        # the covariance (an internal ZeroDivisionError at 1e-300 s), and no bias decorrelates that fast
-        if isinstance(v[k], int | float) and v[k] < 1e-3:
+        # as for a specification's correlation times (1e-300 s had been an internal ZeroDivisionError)
+        if isinstance(v[k], int | float) and v[k] < MIN_CORRELATION_S:
             raise ValueError(f"--{k.replace('_', '-')} = {v[k]!r} s is under a millisecond; a correlation time "
-                             "starts at 1e-3 s")
+                             f"starts at {bound_text(MIN_CORRELATION_S)} s")
     if not (isinstance(v["gyro_bias_tau_s"], int | float) and v["gyro_bias_tau_s"] > 0):
         raise ValueError(f"--gyro-bias-tau-s must be a positive number or inf, got {v['gyro_bias_tau_s']!r}")
     ab = v["accel_bias_instability"]
@@ -347,21 +356,22 @@ def ekf_config_from_values(v, scale_factor_states=False, misalignment_states=Fal
     bi = {}
     bi_states = _states(v, "gyro_bias_instability_model")
     if v.get("gyro_bias_instability") is not None:
-        if _positive(v["gyro_bias_instability"], "--gyro-bias-instability") * DPH_TO_RPS > 10.0:
+        if _positive(v["gyro_bias_instability"], "--gyro-bias-instability") * DPH_TO_RPS > GYRO_BIAS_TOP_RPS:
             raise ValueError(f"--gyro-bias-instability = {v['gyro_bias_instability']!r} deg/h is beyond any unit (at "
-                             f"most {10.0 / DPH_TO_RPS:.6g} deg/h); check its unit")
+                             f"most {GYRO_BIAS_TOP_RPS / DPH_TO_RPS:.6g} deg/h); check its unit")
         bi = {"gyro_bias_instability": (v["gyro_bias_instability"] * DPH_TO_RPS,) * 3,
               "gyro_bias_instability_tau_s": (v["gyro_bias_instability_tau_s"],) * 3,
               "gyro_bias_instability_states": bi_states}
     atc = None
     if _states(v, "accel_temp_coeff_model"):
-        atc = _coeffs(v["accel_temp_coeff"], "--accel-temp-coeff", UG_TO_MPS2)
+        atc = _coeffs(v["accel_temp_coeff"], "--accel-temp-coeff", UG_TO_MPS2, "accel_bias_temp_coeff", "µg per °C")
         # a zero coefficient is no state: the smallest prior a unit can have (1e-3 µg/°C)
         atc = tuple(max(x, 1e-3 * UG_TO_MPS2) for x in atc)
     rc = None
     if _states(v, "gyro_rate_coeff_model"):
-        rc = tuple(max(x, 1e-6 * DPH_TO_RPS * 60.0)
-                   for x in _coeffs(v["gyro_rate_coeff"], "--gyro-rate-coeff", DPH_TO_RPS * 60.0))
+        k = _coeffs(v["gyro_rate_coeff"], "--gyro-rate-coeff", DPH_TO_RPS * 60.0, "gyro_bias_rate_coeff",
+                    "deg/h per °C/min")
+        rc = tuple(max(x, 1e-6 * DPH_TO_RPS * 60.0) for x in k)
     return EKFConfig(**bi, accel_temp_coeff_sigma=atc, gyro_rate_coeff_sigma=rc,
                      scale_factor_states=scale_factor_states,
                      gyro_sf_sigma=v["gyro_sf_sigma"] * 1e-6,
@@ -383,17 +393,19 @@ def config_from_values(v, ekf, **nav_kw):
     sfm = v.get("gyro_sf_misalignment")
     if sfm is not None and not (isinstance(sfm, int | float) and math.isfinite(sfm) and 0 <= sfm <= 1e6):
         raise ValueError(f"--gyro-sf-misalignment must be a number of ppm in [0, 1e6], got {sfm!r}")
-    # the bounds NavConfig holds in SI (0.1 rad/s, 1 m/s² per °C; 100 rad/s per °C/s), said in the options' units
-    tc_g = dict(factor=DPH_TO_RPS, top_si=0.1, unit="deg/h per °C")
+    # NavConfig's bounds, said in the options' units
     return NavConfig(ekf=ekf,
-                     gyro_bias_temp_coeff=_coeffs(v.get("gyro_temp_coeff"), "--gyro-temp-coeff", **tc_g),
+                     gyro_bias_temp_coeff=_coeffs(v.get("gyro_temp_coeff"), "--gyro-temp-coeff", DPH_TO_RPS,
+                                                  "gyro_bias_temp_coeff", "deg/h per °C"),
                      gyro_bias_temp_coeff_extrapolated=_coeffs(v.get("gyro_temp_coeff_extrapolated"),
-                                                               "--gyro-temp-coeff-extrapolated", **tc_g),
+                                                               "--gyro-temp-coeff-extrapolated", DPH_TO_RPS,
+                                                               "gyro_bias_temp_coeff_extrapolated", "deg/h per °C"),
                      # as states the coefficient is estimated, not covered by a walk as well
                      accel_bias_temp_coeff=None if _states(v, "accel_temp_coeff_model") else
-                     _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2, 1.0, "µg per °C"),
+                     _coeffs(v.get("accel_temp_coeff"), "--accel-temp-coeff", UG_TO_MPS2, "accel_bias_temp_coeff",
+                             "µg per °C"),
                      gyro_bias_rate_coeff=None if _states(v, "gyro_rate_coeff_model") else
-                     _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0, 100.0,
+                     _coeffs(v.get("gyro_rate_coeff"), "--gyro-rate-coeff", DPH_TO_RPS * 60.0, "gyro_bias_rate_coeff",
                              "deg/h per °C/min"),
                      temp_coeff_tau_s=_walk_tau(_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
                                                 "--temp-coeff-tau-s"),
