@@ -37,7 +37,7 @@ from numba import njit
 from insthermal import earth
 from insthermal.ekfconfig import EKFConfig  # noqa: F401  (re-exported: it lived here)
 from insthermal.kalman import ENGINES, _kf_predict, _kf_update  # noqa: F401  (ENGINES re-exported)
-from insthermal.rotation import quat_mult_1, rotvec_to_quat_1, skew_1
+from insthermal.rotation import quat_mult_s, rotvec_to_quat_s
 
 __all__ = ["error_dynamics", "ResidualBiasEKF", "UpdateResult", "MeasurementWarning", "rbf_process_noise"]
 
@@ -127,33 +127,43 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
     the gyro bias rate coefficients κ_r (states irc…irc+2) drive the attitude through C_nb·κ_r·Ṫ, Ṫ = ``rate``
     (°C/s).
     """
+    return _dynamics_into(np.empty((n, n)), C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat, dT, ib, irc,
+                          rate)
+
+
+@njit(cache=True)
+def _dynamics_into(F, C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat, dT, ib, irc, rate):
+    """:func:`_dynamics` written into F (n × n), returned."""
     rn, re = earth.radii(lat)
     sl, cl = math.sin(lat), math.cos(lat)
     om = earth.OMEGA_IE
-    w_in = np.array([om * cl + v_n[1] / (re + h), -v_n[0] / (rn + h), -om * sl - v_n[1] * sl / cl / (re + h)])
-    w_cor = w_in + np.array([om * cl, 0.0, -om * sl])  # 2ω_ie + ω_en
-    F = np.zeros((n, n))
+    # written entry by entry: this runs at every epoch, and each small temporary array costs more than its arithmetic
+    w0, w1, w2 = om * cl + v_n[1] / (re + h), -v_n[0] / (rn + h), -om * sl - v_n[1] * sl / cl / (re + h)  # ω_in
+    F[:, :] = 0.0
     F[0, 3] = F[1, 4] = F[2, 5] = 1.0
-    F[3:6, 3:6] = -skew_1(w_cor)
-    F[3:6, 6:9] = -skew_1(f_n)
-    F[3:6, 12:15] = C_nb
-    if iat >= 0:
-        F[3:6, iat:iat + 3] = C_nb * dT
-    if irc >= 0:
-        F[6:9, irc:irc + 3] = C_nb * rate
+    _neg_skew(F, 3, 3, w0 + om * cl, w1, w2 - om * sl)  # 2ω_ie + ω_en: Coriolis
+    _neg_skew(F, 3, 6, f_n[0], f_n[1], f_n[2])
+    for i in range(3):
+        for j in range(3):
+            F[3 + i, 12 + j] = C_nb[i, j]
+            F[6 + i, 9 + j] = C_nb[i, j]
+            if iat >= 0:
+                F[3 + i, iat + j] = C_nb[i, j] * dT
+            if irc >= 0:
+                F[6 + i, irc + j] = C_nb[i, j] * rate
+            if ib >= 0:
+                F[6 + i, ib + j] = C_nb[i, j]
     F[5, 2] = 2.0 * earth.gravity(lat, h) / math.sqrt(rn * re)  # vertical channel: g grows going down
-    F[6:9, 6:9] = -skew_1(w_in)
+    _neg_skew(F, 6, 6, w0, w1, w2)
     # −δω_en from the velocity error, −δω_ie from the latitude error
     F[6, 4] = -1.0 / (re + h)
     F[7, 3] = 1.0 / (rn + h)
     F[8, 4] = sl / cl / (re + h)
     F[6, 0] = om * sl / (rn + h)
     F[8, 0] = om * cl / (rn + h)
-    F[6:9, 9:12] = C_nb
     for i in range(3):
         F[9 + i, 9 + i] = gm_rate[i]
     if ib >= 0:
-        F[6:9, ib:ib + 3] = C_nb
         for i in range(3):
             F[ib + i, ib + i] = gm_rate[3 + i]
     if sf:
@@ -166,6 +176,43 @@ def _dynamics(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat=-1, dT=0
             for i in range(3):
                 F[6 + i, ima + k] = C_nb[i, r] * omega_b[c]
     return F
+
+
+@njit(cache=True)
+def _neg_skew(F, r, c, a, b, d):
+    """F[r:r+3, c:c+3] = −[v×] for v = (a, b, d), in place."""
+    F[r, c + 1] = d
+    F[r, c + 2] = -b
+    F[r + 1, c] = -d
+    F[r + 1, c + 2] = a
+    F[r + 2, c] = b
+    F[r + 2, c + 1] = -a
+
+
+@njit(cache=True)
+def _transition(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, ds, sf, ima, iat, dT, ib, irc, rate):
+    """Φ = I + FΔt + (FΔt)²/2 over one interval Δt = ``ds`` (:func:`_dynamics` at its means), and Φᵀ (both n × n,
+    contiguous: the products with Φᵀ then need no transposed copy)."""
+    Pi, PiT = np.empty((n, n)), np.empty((n, n))
+    _transition_into(Pi, PiT, np.empty((n, n)), np.empty((n, n)), C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, ds, sf,
+                     ima, iat, dT, ib, irc, rate)
+    return Pi, PiT
+
+
+@njit(cache=True)
+def _transition_into(Pi, PiT, Fd, F2, C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, ds, sf, ima, iat, dT, ib, irc,
+                     rate):
+    """:func:`_transition` written into Pi and PiT (n × n); Fd and F2 (n × n) are scratch."""
+    _dynamics_into(Fd, C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat, dT, ib, irc, rate)
+    for i in range(n):
+        for j in range(n):
+            Fd[i, j] *= ds
+    np.dot(Fd, Fd, F2)
+    for i in range(n):
+        for j in range(n):
+            v = (Fd[i, j] + 1.0 if i == j else Fd[i, j]) + 0.5 * F2[i, j]
+            Pi[i, j] = v
+            PiT[j, i] = v
 
 
 @njit(cache=True)
@@ -184,9 +231,8 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, d
     Phi = np.eye(n)
     Qd = np.zeros((n, n))
     for s in range(S):
-        Fd = _dynamics(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, sf, ima, iat, dT, ib, irc, rate) * ds
-        Pi = np.eye(n) + Fd + 0.5 * (Fd @ Fd)
-        Qi = (Pi * qc) @ Pi.T
+        Pi, PiT = _transition(C_nb[s], f_n[s], lat, h, v_n, gm_rate, omega_b[s], n, ds, sf, ima, iat, dT, ib, irc, rate)
+        Qi = (Pi * qc) @ PiT
         for i in range(n):
             Qi[i, i] += qc[i]
         if s == 0:
@@ -194,7 +240,7 @@ def _phi_qd(C_nb, f_n, lat, h, v_n, gm_rate, omega_b, qc, dt, sf, ima, iat=-1, d
             Qd = Qi * (0.5 * ds)
             Phi = Pi
         else:
-            Qd = Pi @ Qd @ Pi.T + Qi * (0.5 * ds)
+            Qd = (Pi @ Qd) @ PiT + Qi * (0.5 * ds)
             Phi = Pi @ Phi
     return Phi, Qd
 
@@ -209,8 +255,11 @@ def _correct_nav(state, x):
     state[2] = h + x[2]
     for i in range(3):
         state[3 + i] -= x[3 + i]
-    q = quat_mult_1(rotvec_to_quat_1(-x[6:9]), state[6:10])
-    state[6:10] = q / math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
+    # q ← exp(−ψ/2) ⊗ q, normalised; in scalars (this runs at every update)
+    a0, a1, a2, a3 = rotvec_to_quat_s(-x[6], -x[7], -x[8])
+    q0, q1, q2, q3 = quat_mult_s(a0, a1, a2, a3, state[6], state[7], state[8], state[9])
+    nq = math.sqrt(q0 ** 2 + q1 ** 2 + q2 ** 2 + q3 ** 2)
+    state[6], state[7], state[8], state[9] = q0 / nq, q1 / nq, q2 / nq, q3 / nq
 
 
 @njit(cache=True)

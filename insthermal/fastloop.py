@@ -18,9 +18,9 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
-from insthermal.ekf import _correct_nav, _phi_qd, _reported, _reported_accel_var, _reported_bias_cov
+from insthermal.ekf import _correct_nav, _reported, _reported_accel_var, _reported_bias_cov, _transition_into
 from insthermal.interrupts import uninterrupted
-from insthermal.kalman import _kf_predict, _kf_update
+from insthermal.kalman import _kf_predict_diag, _update_into
 from insthermal.rotation import quat_to_dcm_1, skew_1
 from insthermal.strapdown import _mechanize_kernel
 
@@ -31,8 +31,15 @@ KIND_CODES = {"position": 0, "velocity": 1, "zupt": 2, "nhc": 3}
 
 
 @njit(cache=True)
-def _measurement(code, s, t_fix, t_epoch, val, sig, dim):
-    """(z, H, R) of one measurement, as the aiding classes' ``measurement`` builds them."""
+def _measurement(code, s, t_fix, t_epoch, val, sig, g, z, H, R):
+    """One measurement (fix ``g`` of ``val``/``sig``), as the aiding classes' ``measurement`` builds it, into z (3,),
+    H (3, n) and R (3, 3): returns its rows m ≤ 3 (their first m rows)."""
+    n = H.shape[1]
+    for r in range(3):
+        for j in range(n):
+            H[r, j] = 0.0
+        for j in range(3):
+            R[r, j] = 0.0
     if code == 0:  # position fix, the INS position moved to the fix's time by its velocity
         lat, h = s[0], s[2]
         rn, re = earth.radii(lat)
@@ -41,45 +48,34 @@ def _measurement(code, s, t_fix, t_epoch, val, sig, dim):
         a1 = s[1] + s[4] * lead / ((re + h) * math.cos(lat))
         a2 = h - s[5] * lead
         rn2, re2 = earth.radii(a0)
-        z = np.array([(a0 - val[0]) * (rn2 + a2), (a1 - val[1]) * (re2 + a2) * math.cos(a0), -(a2 - val[2])])
-        H = np.zeros((3, dim))
+        z[0] = (a0 - val[g, 0]) * (rn2 + a2)
+        z[1] = (a1 - val[g, 1]) * (re2 + a2) * math.cos(a0)
+        z[2] = -(a2 - val[g, 2])
         for i in range(3):
             H[i, i] = 1.0
-        R = np.zeros((3, 3))
-        for i in range(3):
-            R[i, i] = sig[i] ** 2
-        return z, H, R
+            R[i, i] = sig[g, i] ** 2
+        return 3
     if code == 1 or code == 2:  # velocity fix, ZUPT: v̂ − v_known
-        z = np.array([s[3] - val[0], s[4] - val[1], s[5] - val[2]])
-        H = np.zeros((3, dim))
         for i in range(3):
+            z[i] = s[3 + i] - val[g, i]
             H[i, 3 + i] = 1.0
-        R = np.zeros((3, 3))
-        for i in range(3):
-            R[i, i] = sig[i] ** 2
-        return z, H, R
+            R[i, i] = sig[g, i] ** 2
+        return 3
     # body velocity over the measured (finite) components: z = C_bn v̂_n − v_b
     C_bn = quat_to_dcm_1(s[6:10]).T.copy()
     v = s[3:6].copy()
     Hv = C_bn @ skew_1(v)
     zb = C_bn @ v
-    m = 0
-    for i in range(3):
-        if math.isfinite(val[i]):
-            m += 1
-    z = np.empty(m)
-    H = np.zeros((m, dim))
-    R = np.zeros((m, m))
     r = 0
     for i in range(3):
-        if math.isfinite(val[i]):
-            z[r] = zb[i] - val[i]
+        if math.isfinite(val[g, i]):
+            z[r] = zb[i] - val[g, i]
             for j in range(3):
                 H[r, 3 + j] = C_bn[i, j]
                 H[r, 6 + j] = Hv[i, j]
-            R[r, r] = sig[i] ** 2
+            R[r, r] = sig[g, i] ** 2
             r += 1
-    return z, H, R
+    return r
 
 
 @njit(cache=True)
@@ -101,25 +97,40 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     n = P.shape[0]
     E = j0.shape[0]
     nk = codes.shape[0]
-    Phi = np.eye(n)
+    # every per-epoch array allocated once here: with an update at every IMU sample, allocation cost as much as the
+    # arithmetic. P and x alternate between two buffers (predict and update write the other one).
+    Phi, PhiT, Fd, F2, M, Tm = (np.eye(n), np.eye(n), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
+                                np.empty((n, n)))
     Qd = np.zeros((n, n))
+    P, Pn = P.copy(), np.empty((n, n))
+    x, xn = x.copy(), np.empty(n)
+    # a measurement (≤ 3 rows) and the update's scratch (kalman._update_into)
+    z, H, R, y, S = np.empty(3), np.empty((3, n)), np.empty((3, 3)), np.empty(3), np.empty((3, 3))
+    HP, KT, DT, SI, G = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, 3)), np.empty((3, 3))
+    nz, ptr = np.empty(3 * n, dtype=np.int64), np.empty(4, dtype=np.int64)
+    cmax = 1
+    for i in range(E):
+        cmax = max(cmax, j1[i] - j0[i])
+    d_buf, v_buf = np.empty((cmax, 3)), np.empty((cmax, 3))
     elapsed = 0.0
-    C3 = np.empty((1, 3, 3))
-    f1 = np.empty((1, 3))
-    w1 = np.zeros((1, 3))
+    C2, f3, w3, vn, pb = np.empty((3, 3)), np.empty(3), np.zeros(3), np.empty(3), np.empty((3, 3))
     gt = np.empty(3)
     abe = np.empty(3)
+    qc = np.empty(n)
+    hq = np.empty(n)
     for i in range(E):
         k = e0 + i
         a_, b_ = j0[i], j1[i]
         cnt = b_ - a_
         _reported(gb, grc, irc, rate_ep[k], ab, atc, iat, dT_ep[k], gt, abe)
-        d, v = _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, abe, sf, ma, has_sf, ima, rotates)
-        b_est[k, :] = f_mean[k] + gt
+        d, v = d_buf[:cnt], v_buf[:cnt]
+        _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gt, abe, sf, ma, has_sf, ima, rotates, d, v)
+        for c in range(3):
+            b_est[k, c] = f_mean[k, c] + gt[c]
         sums[:] = 0.0
         _mechanize_kernel(s, d, v, dt, hold, cnt, out1, sums)
         T = cnt * dt
-        qc = qc0.copy()
+        qc[:] = qc0
         if c_att > 0.0:
             L = 0.0
             for r in range(cnt):
@@ -130,20 +141,30 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             qc[12 + c] += extra_a[i, c]
             q_acc[c] += extra_g[i, c] * T
             q_acc[3 + c] += extra_a[i, c] * T
-        q_open[k, :] = q_acc
+        for c in range(6):
+            q_open[k, c] = q_acc[c]
         for a in range(3):
             for c in range(3):
-                C3[0, a, c] = sums[3 * a + c] / cnt
-            f1[0, a] = sums[9 + a] / T
+                C2[a, c] = sums[3 * a + c] / cnt
+            f3[a] = sums[9 + a] / T
+            vn[a] = s[3 + a]
         if rotates:
             for c in range(3):
                 acc = 0.0
                 for r in range(cnt):
                     acc += d[r, c]
-                w1[0, c] = acc / T
-        Phi, Qd = _phi_qd(C3, f1, s[0], s[2], s[3:6].copy(), gm_rate, w1, qc, T, has_sf, ima, iat, dT_ep[k], ib, irc,
-                          rate_ep[k])
-        x, P = _kf_predict(Phi, P, Qd, x)
+                w3[c] = acc / T
+        # _phi_qd's Φ and Q_d (one interval), Q_d folded into the predict's product (_kf_predict_diag)
+        _transition_into(Phi, PhiT, Fd, F2, C2, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
+                         irc, rate_ep[k])
+        for c in range(n):
+            hq[c] = 0.5 * T * qc[c]
+        _kf_predict_diag(Phi, PhiT, P, hq, x, M, Tm, Pn, xn)
+        P, Pn, x, xn = Pn, P, xn, x
+        if i == E - 1:
+            Qd = (Phi * hq) @ PhiT
+            for c in range(n):
+                Qd[c, c] += hq[c]
         for c in range(gb.shape[0]):
             gb[c] = gb[c] * math.exp(gm_rate[c] * T)
         elapsed += T
@@ -160,8 +181,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 prior_P[k] = P
                 prior_b[k, :] = b_est[k]
             had = True
-            z, H, R = _measurement(codes[q], s, t_meas[g], t_end[i], val[g], sig[g], n)
-            m = z.shape[0]
+            m = _measurement(codes[q], s, t_meas[g], t_end[i], val, sig, g, z, H, R)
             epoch_o[g] = k
             dof_o[g] = m
             finite = True
@@ -172,7 +192,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 skip_o[g] = True
                 nis_o[g] = np.nan
                 continue
-            x, P, y, S, nu = _kf_update(x, P, z, H, R)
+            nu = _update_into(x, P, z, H, R, m, xn, Pn, y, S, HP, KT, DT, SI, G, nz, ptr)
+            P, Pn, x, xn = Pn, P, xn, x
             for c in range(m):
                 inn_o[g, c] = y[c]
             nis_o[g] = nu
@@ -184,12 +205,12 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
         if had:
             _correct_nav(s, x)
             _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc)
-            x = np.zeros(n)
+            x[:] = 0.0
         _reported(gb, grc, irc, rate_ep[k], ab, atc, iat, dT_ep[k], gt, abe)
         if smooth:
             B_o[k, :] = gt
         _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k],
-               iat, dT_ep[k])
+               iat, dT_ep[k], pb)
     return x, P, Phi, Qd, elapsed
 
 
@@ -214,10 +235,9 @@ def _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc):
 
 
 @njit(cache=True)
-def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates):
-    """The epoch's increments less the estimated errors: (ω̃ − b̂)·Δt to first order in ŝ and M̂, and f̃ − â."""
-    d = np.empty((cnt, 3))
-    v = np.empty((cnt, 3))
+def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates, d, v):
+    """The epoch's increments less the estimated errors: (ω̃ − b̂)·Δt to first order in ŝ and M̂, and f̃ − â, into
+    d and v (cnt × 3)."""
     for r in range(cnt):
         st = dt if uniform else dk[a_ + r]
         for c in range(3):
@@ -234,30 +254,35 @@ def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima
                 d[r, 0] = d0 - (ma[0] * d1 + ma[1] * d2)
                 d[r, 1] = d1 - (ma[2] * d0 + ma[3] * d2)
                 d[r, 2] = d2 - (ma[4] * d0 + ma[5] * d1)
-    return d, v
 
 
 @njit(cache=True)
-def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate, iat, dT):
+def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate, iat, dT, pb):
     """What the run keeps of epoch k: the state, every σ, the attitude and the reported biases' covariance
     (:func:`insthermal.ekf._reported_bias_cov`, the accelerometer's σ with coefficient states at ``iat`` ≥ 0), the
-    estimates."""
-    post[k, :] = s[:10]
+    estimates. Element by element (``pb`` (3, 3) is scratch): a row view costs two atomic reference counts."""
+    for c in range(10):
+        post[k, c] = s[c]
     for c in range(P.shape[0]):
         sigo[k, c] = math.sqrt(P[c, c])
     for a in range(3):
         for c in range(3):
             P_att[k, a, c] = P[6 + a, 6 + c]
-    _reported_bias_cov(P, bi_cov, ib, irc, rate, P_bg[k])
+    _reported_bias_cov(P, bi_cov, ib, irc, rate, pb)
+    for a in range(3):
+        for c in range(3):
+            P_bg[k, a, c] = pb[a, c]
     if iat >= 0:
         va = np.empty(3)
         _reported_accel_var(P, iat, dT, va)
         for c in range(3):
             sigo[k, 12 + c] = math.sqrt(va[c])
-    a_est[k, :] = ab
-    sf_est[k, :] = sf
+    for c in range(3):
+        a_est[k, c] = ab[c]
+        sf_est[k, c] = sf[c]
     if ma_est.shape[0] > 0:
-        ma_est[k, :] = ma
+        for c in range(6):
+            ma_est[k, c] = ma[c]
 
 
 def measurements(ep, ekf, st, cfg):

@@ -20,115 +20,178 @@ predict and update equations in one numba call each (``tests/test_ekf.py`` check
 @njit(cache=True)
 def _kf_predict(F, P, Q, x):
     """filterpy's predict (x = F·x, P = F·P·Fᵀ + Q), then P symmetrised: one call."""
-    P1 = (F @ P) @ F.T + Q
-    return F @ x, 0.5 * (P1 + P1.T)
+    n = P.shape[0]
+    P1 = (F @ P) @ F.T.copy()  # a transposed operand made numba copy it, slower than this copy
+    for i in range(n):
+        for j in range(i, n):
+            v = 0.5 * ((P1[i, j] + Q[i, j]) + (P1[j, i] + Q[j, i]))
+            P1[i, j] = v
+            P1[j, i] = v
+    return F @ x, P1
+
+
+@njit(cache=True)
+def _kf_predict_diag(F, FT, P, hq, x, M, T, P1, x1):
+    """filterpy's predict with the trapezoidal Q_d = ½Δt(F·Q_c·Fᵀ + Q_c) of a diagonal Q_c, in place.
+
+    ``hq`` (n,) is ½Δt·diag Q_c and ``FT`` = Fᵀ (contiguous). Q_d is folded into one product,
+    F·(P + ½Δt Q_c)·Fᵀ + ½Δt Q_c — the same matrix as :func:`_kf_predict` with that Q_d, to rounding, for one
+    sandwich instead of two. Writes P1 (n × n, symmetrised) and x1 = F·x (n,); M and T (n × n) are scratch. The
+    compiled epoch loop calls this with arrays it allocated once: at an update every IMU sample, allocation cost as
+    much as the arithmetic.
+    """
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(n):
+            M[i, j] = P[i, j]
+        M[i, i] += hq[i]
+    np.dot(F, M, T)
+    np.dot(T, FT, P1)
+    for i in range(n):
+        for j in range(i + 1, n):
+            v = 0.5 * (P1[i, j] + P1[j, i])
+            P1[i, j] = v
+            P1[j, i] = v
+        P1[i, i] += hq[i]
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            acc += F[i, k] * x[k]
+        x1[i] = acc
 
 
 @njit(cache=True)
 def _kf_update(x, P, z, H, R):
     """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call.
 
-    The products are loops over H's non-zero entries (an aiding row selects a state or three: n·nnz operations
-    where the matrix products cost n²·m) and S is inverted by Gauss–Jordan with partial pivoting (m ≤ 6: a LAPACK
-    call cost more than the arithmetic). The same equations as filterpy's, the same numbers to rounding.
+    Returns (x1 (n,), P1 (n, n), y (m,), S (m, m), NIS); :func:`_update_into` does the work.
     """
     n, m = P.shape[0], H.shape[0]
-    # H's non-zeros, row by row
-    nz_r = np.empty(m * n, dtype=np.int64)
-    nz_c = np.empty(m * n, dtype=np.int64)
-    nnz = 0
+    x1, P1, y, S = np.empty(n), np.empty((n, n)), np.empty(m), np.empty((m, m))
+    nu = _update_into(x, P, z, H, R, m, x1, P1, y, S, np.empty((m, n)), np.empty((m, n)), np.empty((m, n)),
+                      np.empty((m, m)), np.empty((m, m)), np.empty(m * n, dtype=np.int64),
+                      np.empty(m + 1, dtype=np.int64))
+    return x1, P1, y, S, nu
+
+
+@njit(cache=True)
+def _update_into(x, P, z, H, R, m, x1, P1, y, S, HP, KT, DT, SI, G, nz, ptr):
+    """filterpy's EKF update with a linear H (Joseph form), P1 symmetrised, in place; returns the NIS.
+
+    The first m rows of z, H (· × n) and R are the measurement. Writes x1 (n,), P1 (n, n), the innovation y[:m] and
+    its covariance S[:m, :m]. Scratch, at least: HP, KT, DT (m × n), SI, G (m × m), nz (m·n) and ptr (m + 1)
+    integers. The compiled epoch loop passes arrays it allocated once, sized for its largest measurement: at an update
+    every IMU sample, allocations and array views (each an atomic reference count) cost as much as the arithmetic.
+
+    The products skip H's zeros (an aiding row selects a state or three: n·m operations where the matrix products
+    cost n²·m), P1 = A + D·Kᵀ is formed on its upper triangle (it is symmetric) and S is inverted by Gauss–Jordan with
+    partial pivoting (m ≤ 6: a LAPACK call cost more than the arithmetic). The same equations as filterpy's, the same
+    numbers to rounding.
+    """
+    n = P.shape[0]
+    # H's non-zeros by row: row r holds the columns nz[q] for q in ptr[r] … ptr[r + 1] − 1
+    ptr[0] = 0
+    q = 0
     for r in range(m):
         for j in range(n):
             if H[r, j] != 0.0:
-                nz_r[nnz] = r
-                nz_c[nnz] = j
-                nnz += 1
-    PHT = _times_ht(P, H, nz_r, nz_c, nnz)
-    S = R.copy()
-    for q in range(nnz):
-        r, j = nz_r[q], nz_c[q]
-        h = H[r, j]
+                nz[q] = j
+                q += 1
+        ptr[r + 1] = q
+    for r in range(m):
+        for i in range(n):
+            HP[r, i] = 0.0
+        for q in range(ptr[r], ptr[r + 1]):
+            h, j = H[r, nz[q]], nz[q]
+            for i in range(n):
+                HP[r, i] += h * P[j, i]
+    for r in range(m):
         for c in range(m):
-            S[r, c] += h * PHT[j, c]
-    SI = _inverse(S)
-    K = _add_product(np.zeros((n, m)), PHT, SI, 1.0)
-    y = z.copy()
-    for q in range(nnz):
-        y[nz_r[q]] -= H[nz_r[q], nz_c[q]] * x[nz_c[q]]
-    x1 = x.copy()
-    for i in range(n):
-        acc = 0.0
+            acc = 0.0
+            for q in range(ptr[c], ptr[c + 1]):
+                acc += HP[r, nz[q]] * H[c, nz[q]]
+            S[r, c] = R[r, c] + acc
+    _inverse_into(S, m, G, SI)
+    for c in range(m):
+        for i in range(n):
+            KT[c, i] = 0.0
         for r in range(m):
-            acc += K[i, r] * y[r]
-        x1[i] += acc
-    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ
-    A = _add_product(P.copy(), K, PHT.T, -1.0)
-    AHT = _times_ht(A, H, nz_r, nz_c, nnz)
-    # P1 = A + (KR − AHᵀ)Kᵀ
-    D = _add_product(-AHT, K, R, 1.0)
-    P1 = _add_product(A, D, K.T, 1.0)
+            a = SI[r, c]
+            for i in range(n):
+                KT[c, i] += a * HP[r, i]
+    for r in range(m):
+        y[r] = z[r]
+        for q in range(ptr[r], ptr[r + 1]):
+            y[r] -= H[r, nz[q]] * x[nz[q]]
+    for i in range(n):
+        x1[i] = x[i]
+    for r in range(m):
+        for i in range(n):
+            x1[i] += KT[r, i] * y[r]
+    # the Joseph form (I − KH)P(I − KH)ᵀ + KRKᵀ, with A = (I − KH)P = P − K(HP) and A(I − KH)ᵀ = A − (AHᵀ)Kᵀ
+    A = P1
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = P[i, j]
+        for r in range(m):
+            k = KT[r, i]
+            for j in range(n):
+                A[i, j] -= k * HP[r, j]
+    # Dᵀ = (KR − AHᵀ)ᵀ (m × n), then P1 = A + D·Kᵀ; the loops run along rows (long, independent: they pipeline)
+    for c in range(m):
+        for i in range(n):
+            DT[c, i] = 0.0
+        for r in range(m):
+            rc = R[r, c]
+            for i in range(n):
+                DT[c, i] += KT[r, i] * rc
+        for q in range(ptr[c], ptr[c + 1]):
+            h, j = H[c, nz[q]], nz[q]
+            for i in range(n):
+                DT[c, i] -= A[i, j] * h
+    # P1 is symmetric: its upper triangle, mirrored
+    for i in range(n):
+        for c in range(m):
+            d = DT[c, i]
+            for j in range(i, n):
+                A[i, j] += d * KT[c, j]
     for i in range(n):
         for j in range(i + 1, n):
-            v = 0.5 * (P1[i, j] + P1[j, i])
-            P1[i, j] = v
-            P1[j, i] = v
+            A[j, i] = A[i, j]
     nu = 0.0
     for r in range(m):
         acc = 0.0
         for c in range(m):
             acc += SI[r, c] * y[c]
         nu += y[r] * acc
-    return x1, P1, y, S, nu
+    return nu
 
 
 @njit(cache=True)
-def _add_product(out, A, B, sign):
-    """``out`` += sign·A·B, in place and returned; A (n × m), B (m × k) (a transposed view is fine)."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            acc = 0.0
-            for r in range(A.shape[1]):
-                acc += A[i, r] * B[r, j]
-            out[i, j] += sign * acc
-    return out
-
-
-@njit(cache=True)
-def _times_ht(M, H, nz_r, nz_c, nnz):
-    """M·Hᵀ (n × m) over H's ``nnz`` non-zeros at (``nz_r``, ``nz_c``)."""
-    out = np.zeros((M.shape[0], H.shape[0]))
-    for q in range(nnz):
-        r, j = nz_r[q], nz_c[q]
-        h = H[r, j]
-        for i in range(M.shape[0]):
-            out[i, r] += M[i, j] * h
-    return out
-
-
-@njit(cache=True)
-def _inverse(S):
-    """The inverse of a small matrix by Gauss–Jordan elimination with partial pivoting (m × m, m ≤ 6 here)."""
-    m = S.shape[0]
-    a = S.copy()
-    inv = np.eye(m)
+def _inverse_into(S, m, G, inv):
+    """The inverse of S[:m, :m] (m ≤ 6 here) into inv[:m, :m] by Gauss–Jordan elimination with partial pivoting;
+    G (at least m × m) is scratch."""
+    for r in range(m):
+        for k in range(m):
+            G[r, k] = S[r, k]
+            inv[r, k] = 1.0 if r == k else 0.0
     for c in range(m):
         p = c
         for r in range(c + 1, m):
-            if abs(a[r, c]) > abs(a[p, c]):
+            if abs(G[r, c]) > abs(G[p, c]):
                 p = r
         if p != c:
             for k in range(m):
-                a[c, k], a[p, k] = a[p, k], a[c, k]
+                G[c, k], G[p, k] = G[p, k], G[c, k]
                 inv[c, k], inv[p, k] = inv[p, k], inv[c, k]
-        d = a[c, c]
+        d = G[c, c]
         for k in range(m):
-            a[c, k] /= d
+            G[c, k] /= d
             inv[c, k] /= d
         for r in range(m):
             if r != c:
-                f = a[r, c]
+                f = G[r, c]
                 if f != 0.0:
                     for k in range(m):
-                        a[r, k] -= f * a[c, k]
+                        G[r, k] -= f * G[c, k]
                         inv[r, k] -= f * inv[c, k]
-    return inv

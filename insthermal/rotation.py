@@ -52,30 +52,38 @@ def skew_1(v):
 def quat_mult_1(a, b):
     """Hamilton product a ⊗ b of scalar-first quaternions."""
     out = np.empty(4)
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    out[0], out[1], out[2], out[3] = quat_mult_s(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
     return out
+
+
+@njit(cache=True)
+def quat_mult_s(a0, a1, a2, a3, b0, b1, b2, b3):
+    """:func:`quat_mult_1` in scalars (no array: for per-sample loops), a tuple of four."""
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3, a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1, a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
 
 
 @njit(cache=True)
 def rotvec_to_quat_1(phi):
     """Quaternion of the rotation vector ``phi`` (rad); series near zero keeps full precision."""
-    a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
     out = np.empty(4)
+    out[0], out[1], out[2], out[3] = rotvec_to_quat_s(phi[0], phi[1], phi[2])
+    return out
+
+
+@njit(cache=True)
+def rotvec_to_quat_s(p0, p1, p2):
+    """:func:`rotvec_to_quat_1` in scalars, a tuple of four."""
+    a2 = p0 * p0 + p1 * p1 + p2 * p2
     if a2 < 1e-8:
         # cos(a/2) and sin(a/2)/a to O(a^6): exact in double precision for a < 1e-4
-        out[0] = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
+        w = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
         s = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
     else:
         a = math.sqrt(a2)
-        out[0] = math.cos(0.5 * a)
+        w = math.cos(0.5 * a)
         s = math.sin(0.5 * a) / a
-    out[1] = s * phi[0]
-    out[2] = s * phi[1]
-    out[3] = s * phi[2]
-    return out
+    return w, s * p0, s * p1, s * p2
 
 
 @njit(cache=True)

@@ -201,13 +201,17 @@ class NavSolution:
         if nw == 0:
             return flags, ratio
         a = alpha / nw
-        for w in range(nw):
-            e = ok[w * window:(w + 1) * window]
-            S, D = float(self.nis[e].sum()), int(self.nis_dof[e].sum())
-            lo, hi = chi2.ppf([a / 2, 1 - a / 2], D)
-            ratio[e[0]:e[-1] + 1] = S / D
-            if S < lo or S > hi:
-                flags[e[0]:e[-1] + 1] = True
+        # every window at once: a 1-day log with an update at each 100 Hz sample has 144,000 of them
+        e = ok[:nw * window].reshape(nw, window)
+        S = self.nis[e].sum(axis=1)
+        D = self.nis_dof[e].sum(axis=1)
+        lo, hi = chi2.ppf(a / 2, D), chi2.ppf(1 - a / 2, D)
+        # window w covers the epochs e[w, 0] … e[w, -1] (the epochs between two windows belong to neither)
+        span = np.arange(e[0, 0], e[-1, -1] + 1)
+        w = np.searchsorted(e[:, 0], span, side="right") - 1
+        span, w = span[span <= e[w, -1]], w[span <= e[w, -1]]
+        ratio[span] = (S / D)[w]
+        flags[span] = ((S < lo) | (S > hi))[w]
         return flags, ratio
 
     def summary(self):
