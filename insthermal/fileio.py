@@ -12,6 +12,7 @@ import os
 import warnings
 
 import numpy as np
+from numba import njit
 
 __all__ = ["GYRO_COLUMNS", "REQUIRED_COLUMNS", "NAV_COLUMNS", "POSITION_COLUMNS", "VELOCITY_COLUMNS",
            "ZUPT_COLUMNS", "TIME_FORMATS", "read_table_csv", "check_outputs", "atomic_write", "write_columns_csv",
@@ -71,10 +72,70 @@ def _parse_header(line, name):
     return header
 
 
+def _csv_rows(lines, name):
+    """csv.reader over ``lines`` with no field-length limit (csv's is 131,072 characters: a carried text column
+    is carried whatever its length), its errors (a NUL byte) said as bad input naming the file and the line."""
+    old = csv.field_size_limit(2**31 - 1)
+    try:
+        reader = csv.reader(lines)
+        while True:
+            try:
+                yield next(reader)
+            except StopIteration:
+                return
+            except csv.Error as e:
+                raise ValueError(f"{name}: line {reader.line_num}: not a CSV row ({e})") from None
+    finally:
+        csv.field_size_limit(old)
+
+
+def _shown(text, n=40):
+    """``text`` as a message quotes it: its repr, cut to about n characters with its length said."""
+    return repr(text) if len(text) <= n else f"{text[:n]!r}… ({len(text):,} characters)"
+
+
+@njit(cache=True)
+def _count_block(b, want, skip, state):
+    """Commas per line over the bytes ``b``; ``state`` = [line, commas and length of the line so far] carried
+    between blocks. True at the first line after the first ``skip`` with other than ``want`` commas (a blank line
+    has none and passes)."""
+    line, commas, length = state[0], state[1], state[2]
+    for x in b:
+        if x == 10:
+            if line >= skip and commas != want and length > 1:
+                return True
+            line += 1
+            commas = 0
+            length = 0
+        else:
+            length += 1
+            if x == 44:
+                commas += 1
+    state[0], state[1], state[2] = line, commas, length
+    return False
+
+
+def _field_counts_differ(path, nfield, skip):
+    """Whether a line after the first ``skip`` (the comments and the header) has other than ``nfield`` − 1 commas.
+
+    numpy's reader takes the columns it is asked for and ignores a row's extra fields: a decimal comma ("1,5") was
+    read as 1, silently. This counts commas per line, compiled, over 16 MB blocks (about 1 ns a byte); a quoted
+    comma or a line of blanks counts too, so a True sends the file to the exact, slow scan
+    (:func:`_locate_bad_field`), which decides.
+    """
+    state = np.zeros(3, dtype=np.int64)
+    with open(path, "rb") as f:
+        while blk := f.read(1 << 24):
+            if _count_block(np.frombuffer(blk, dtype=np.uint8), nfield - 1, skip, state):
+                return True
+    # the last line, without a newline
+    return bool(state[0] >= skip and state[2] > 1 and state[1] != nfield - 1)
+
+
 def _locate_bad_field(path, header, cols, name):
     """Slow scan (error path only): the first row, column and text that is not a number."""
     with _open_text(path, name) as fh:
-        reader = csv.reader(fh)
+        reader = _csv_rows(fh, name)
         next(reader)
         for i, row in enumerate(reader, start=2):
             if not row or not any(x.strip() for x in row):
@@ -88,7 +149,7 @@ def _locate_bad_field(path, header, cols, name):
                 try:
                     float(v)
                 except ValueError:
-                    return f"{name}: row {i}, column {c}: not a number: {v!r}; expected a decimal number"
+                    return f"{name}: row {i}, column {c}: not a number: {_shown(v)}; expected a decimal number"
     return None
 
 
@@ -125,6 +186,7 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
     name = str(path) if name is None else name
     inv = {v: k for k, v in (columns or {}).items()}
     with _open_text(path, name) as fh:
+        preamble = fh.preamble
         try:
             header = _parse_header(fh.readline(), name)
             if inv:
@@ -161,13 +223,17 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
                 raise ValueError(_locate_bad_field(path, header, cols, name) or f"{name}: {e}") from None
     if a.shape[0] == 0:
         raise ValueError(f"{name}: no data rows")
+    if _field_counts_differ(path, len(header), len(preamble) + 1):
+        bad = _locate_bad_field(path, header, cols, name)
+        if bad:
+            raise ValueError(bad)
     data = {c: np.ascontiguousarray(a[:, i]) for i, c in enumerate(cols)}
     extra = {}
     if carry:
         other = [i for i, h in enumerate(header) if h not in cols]
         if other:
             with _open_text(path, name) as fh:
-                rows = [r for r in csv.reader(fh) if r and any(x.strip() for x in r)][1:]
+                rows = [r for r in _csv_rows(fh, name) if r and any(x.strip() for x in r)][1:]
             for i in other:
                 extra[header[i]] = np.asarray([r[i] for r in rows], dtype=object)
     return header, data, extra
@@ -386,7 +452,7 @@ def _rewrite_chunk(bodies, kp, rep_vals, add_vals, layout):
         quoted = len(fields) != nfield and '"' in body
         if quoted:
             # a quoted field with a comma inside: the only case a plain split gets wrong
-            fields = next(csv.reader([body]))
+            fields = next(_csv_rows([body], "a carried row"))
         if layout["contiguous"] and not quoted:
             fields[c0:c1] = [rtx[jj]]
         elif layout["contiguous"]:

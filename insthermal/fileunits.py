@@ -62,6 +62,11 @@ def declared_units(path, name=None):
         if not (isinstance(d, dict) and d.get("format") == "insthermal-units"
                 and all(isinstance(d.get(k, ""), str) for k in ("gyro", "accel", "temperature", "time"))):
             raise ValueError(f"{side}: not an insthermal units file (format 'insthermal-units', string units)")
+        unknown = sorted(set(d) - {"format", "file", "gyro", "accel", "temperature", "time"})
+        if unknown:
+            # a misspelt key ("gyro_unit", "Gyro") would leave its unit undeclared, silently
+            raise ValueError(f"{side}: unknown key(s) {', '.join(map(repr, unknown))}; a units file holds format, "
+                             "file, gyro, accel, temperature and time")
         if d.get("file") not in (None, os.path.basename(str(path))):
             raise ValueError(f"{side}: the units of {d['file']!r}, not of {os.path.basename(str(path))!r}")
         pre = [UNITS_PREFIX + " " + ", ".join(f"{k}={d[k]}" for k in ("gyro", "accel", "temperature", "time")

@@ -25,7 +25,7 @@ import numpy as np
 from insthermal.rbf import RBFNetwork
 from insthermal.records import ThermalRecord, block_average, temperature_rate
 from insthermal.residual import _check_residual, check_calibration_data
-from insthermal.screening import is_positive_number, real_array
+from insthermal.screening import check_known_keys, is_positive_number, real_array
 from insthermal.units import gyro_unit_factor
 
 __all__ = ["ThermalBiasModel", "ExtrapolationWarning", "FORMAT_VERSION", "INPUTS", "as_records"]
@@ -504,6 +504,8 @@ class ThermalBiasModel:
         v = d.get("format_version")
         if v != FORMAT_VERSION:
             raise ValueError(f"{where}: unsupported format_version {v!r} (this insthermal reads {FORMAT_VERSION})")
+        check_known_keys(d, ("format_version", "kind", "units", "params", "normalisation", "valid_range", "axes",
+                             "metrics", "selection", "residual", "provenance"), where)
         units = d.get("units", _UNITS)
         if units != _UNITS:
             raise ValueError(f"{where}: `units` must be {_UNITS} (the file's numbers are in these units; a model in "
@@ -513,6 +515,7 @@ class ThermalBiasModel:
                 raise ValueError(f"{where}: missing field `{key}`")
             if not isinstance(d[key], dict):
                 raise ValueError(f"{where}: `{key}` must be a JSON object, got {type(d[key]).__name__}")
+        check_known_keys(d["normalisation"], ("x_lo", "x_hi", "y_mid", "y_half"), f"{where}: `normalisation`")
         try:
             m = cls(**d["params"])
             m._check_params()
@@ -535,6 +538,7 @@ class ThermalBiasModel:
         if not isinstance(axes, list) or len(axes) != 3 or not all(isinstance(a, dict) for a in axes):
             raise ValueError(f"{where}: `axes` must list 3 axis objects")
         for i, a in enumerate(axes):
+            check_known_keys(a, ("axis", "enabled", "network"), f"{where}: axes[{i}]")
             if "axis" in a and (isinstance(a["axis"], bool) or a["axis"] != i):
                 raise ValueError(f"{where}: axes[{i}] says `axis` {a['axis']!r}; the axes are listed x, y, z as 0, 1, "
                                  "2")

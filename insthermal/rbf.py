@@ -33,7 +33,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from insthermal.screening import check_square_safe, real_array
+from insthermal.screening import check_known_keys, check_square_safe, real_array
 
 __all__ = ["gaussian_design", "ols_forward_select", "RBFNetwork"]
 
@@ -439,6 +439,8 @@ class RBFNetwork:
         """Rebuild a fitted network from :meth:`to_dict` output, validating every field."""
         if not isinstance(d, dict):
             raise ValueError(f"{where}: `network` must be a JSON object, got {type(d).__name__}")
+        check_known_keys(d, ("method", "centers", "widths", "weights", "bias", "affine", "group_offsets", "err"),
+                         f"{where}: `network`")
         for k in ("centers", "widths", "weights", "affine"):
             if k in d and not isinstance(d[k], list):
                 raise ValueError(f"{where}: `{k}` must be a list of numbers, got {type(d[k]).__name__}")

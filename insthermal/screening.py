@@ -13,7 +13,7 @@ import numpy as np
 
 __all__ = ["RecordWarning", "row_spans", "real_array", "is_positive_number", "bound_text", "check_square_safe",
            "SQUARE_SAFE", "check_array", "check_times", "check_time_range", "find_gaps", "GLITCH_POLICIES",
-           "find_glitches", "screen_glitches", "check_plausible_rate"]
+           "find_glitches", "screen_glitches", "check_plausible_rate", "check_known_keys"]
 
 
 class RecordWarning(UserWarning):
@@ -348,3 +348,12 @@ def check_range(values, what, where, rows=None, deg=False):
         at = f" at row {i[0] + 2} (1-based, header = row 1)" if rows and v.ndim else ""
         name = what.rsplit("_", 1)[0].replace("_", " ")
         raise ValueError(f"{where}: {name} {shown}{at} is outside its physical range {lo:g} … {hi:g} {unit}")
+
+
+def check_known_keys(d, allowed, where):
+    """Refuse a JSON object's keys outside ``allowed``, naming them: a misspelt field is otherwise ignored, silently
+    (a versioned file adds fields with a new version, so an unknown one is an edit, not a newer writer)."""
+    unknown = sorted(set(d) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {', '.join(map(repr, unknown))}; expected "
+                         f"{', '.join(f'`{k}`' for k in allowed)}")

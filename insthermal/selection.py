@@ -27,6 +27,7 @@ import numpy as np
 
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel, read_model_json
 from insthermal.records import ThermalRecord, block_average
+from insthermal.screening import check_known_keys
 
 __all__ = ["DEFAULT_FAMILIES", "select_model", "SelectedModel", "load_model"]
 
@@ -246,6 +247,7 @@ class SelectedModel:
     def from_dict(cls, d, where="model"):
         if d.get("format_version") != 1:
             raise ValueError(f"{where}: unsupported format_version {d.get('format_version')!r}")
+        check_known_keys(d, ("format_version", "kind", "report", "axes"), where)
         axes = d.get("axes")
         if not isinstance(axes, list) or len(axes) != 3:
             raise ValueError(f"{where}: `axes` must list 3 axes")

@@ -135,6 +135,56 @@ def test_corrupted_records(good, tmp_path, capsys, data):
         json.loads(out.read_text())  # a complete model file
 
 
+def test_a_field_past_the_csv_limit_is_named_or_carried(good, tmp_path, capsys):
+    """A field of over 131,072 characters (csv's limit) was an internal error. In a numeric column it is named, with
+    its row and its length, not quoted whole; in a carried text column (quoted, with commas: the csv path) it is
+    carried byte for byte."""
+    d, rec, m = good
+    lines = rec.read_text().splitlines()
+    bad = tmp_path / "long.csv"
+    bad.write_text("\n".join(lines[:5] + [lines[5] + "x" * 200_000] + lines[6:]) + "\n")
+    out = tmp_path / "m.json"
+    rc = main(["fit", str(bad), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert _check(rc, err, out) == 2 and "row 6, column" in err and "(200,0" in err and len(err) < 400
+    note = '"' + "y, " * 70_000 + '"'
+    rows = [lines[0] + ",note"] + [r + ("," + note if i == 7 else ",ok") for i, r in enumerate(lines[1:], start=2)]
+    carried = tmp_path / "carried.csv"
+    carried.write_text("\n".join(rows) + "\n")
+    before = _sha(carried)
+    out = tmp_path / "comp.csv"
+    rc = main(["compensate", str(carried), "-m", str(m), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert _check(rc, err, out) == 0 and _sha(carried) == before
+    back = out.read_text().splitlines()
+    assert ("," + note + ",") in back[6] and all(",ok," in r for i, r in enumerate(back[1:], 2) if i != 7)
+
+
+def test_a_row_with_an_extra_field_is_refused_by_row(good, tmp_path, capsys):
+    """numpy's reader took the columns it was asked for and ignored a row's extra fields: a decimal comma in the
+    last column ("21,5") was read as 21, exit 0 (a mutation campaign, seed 98). Now the row is named — in a
+    calibration record (fit) and in an aiding file — while a quoted comma in a carried column is still carried."""
+    from insthermal.aiding import read_position_csv
+
+    d, rec, m = good
+    lines = rec.read_text().splitlines()
+    f = lines[9].split(",")
+    f[-1] = f[-1][:4] + "," + f[-1][4:]
+    bad = tmp_path / "comma.csv"
+    bad.write_text("\n".join(lines[:9] + [",".join(f)] + lines[10:]) + "\n")
+    out = tmp_path / "m.json"
+    rc = main(["fit", str(bad), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert _check(rc, err, out) == 2 and "row 10: 6 fields, the header has 5" in err
+    pos = tmp_path / "position.csv"
+    pos.write_text("time_s,latitude_deg,longitude_deg,height_m\n1,40.0,116.0,50\n2,40.0,116,0,50\n3,40.0,116.0,50\n")
+    with pytest.raises(ValueError, match="row 3: 5 fields, the header has 4"):
+        read_position_csv(pos, sigma_m=0.5)
+    pos.write_text("# a logger's note, with, commas\ntime_s,latitude_deg,longitude_deg,height_m\n1,40.0,116.0,50\n"
+                   "2,40.0,116.0,50\n")
+    assert read_position_csv(pos, sigma_m=0.5).t_s.size == 2
+
+
 def _scenario_dict():
     import tomllib
 

@@ -26,6 +26,12 @@ from insthermal.model import ThermalBiasModel
     (lambda d: d.update(params=-1), "`params` must be a JSON object, got int"),
     (lambda d: d.update(normalisation=1e308), "`normalisation` must be a JSON object, got float"),
     (lambda d: d.pop("params"), "missing field `params`"),
+    # found by a mutation campaign (seed 97): a field the reader does not know was ignored, silently
+    (lambda d: d.update(provenance_extra=1), "unknown field.*'provenance_extra'"),
+    (lambda d: d.update(residuals=d["residual"]), "unknown field.*'residuals'"),
+    (lambda d: d["normalisation"].update(y_scale=[1.0] * 3), r"`normalisation`: unknown field.*'y_scale'"),
+    (lambda d: d["axes"][2].update(enable=False), r"axes\[2\]: unknown field.*'enable'"),
+    (lambda d: d["axes"][0]["network"].update(weight=[0.0]), r"`network`: unknown field.*'weight'"),
 ])
 def test_an_edited_model_file_is_refused_not_ignored(model_dict, edit, match):
     d = copy.deepcopy(model_dict)

@@ -109,6 +109,10 @@ def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
     side.write_text("[1, 2]")
     with pytest.raises(ValueError, match="not an insthermal units file"):
         read_record_csv(p)
+    # a misspelt or corrupted key left its unit undeclared, silently (a mutation campaign, seed 97)
+    side.write_text('{"format": "insthermal-units", "file": "calibration.csv", "gyro_unit": "rad/s"}')
+    with pytest.raises(ValueError, match="unknown key.*'gyro_unit'.*holds format, file, gyro, accel"):
+        read_record_csv(p)
     # without its sidecar the rad/s numbers read as deg/h are far under the earth rate: said, on the small side too
     side.unlink()
     with pytest.warns(RecordWarning, match="under a hundredth of the earth rate"):
