@@ -256,6 +256,17 @@ def _write_run(d, rec, aiding):
             write_columns_csv(d / "position.csv", {"time_s": a.t_s, "latitude_deg": np.degrees(a.llh[:, 0]),
                                                    "longitude_deg": np.degrees(a.llh[:, 1]), "height_m": a.llh[:, 2],
                                                    "sigma_m": a.sigma_m[:, 0]})
+        elif a.kind == "nhc":
+            # the odometer as navigate reads it (time_s, speed_mps, sigma_mps) and the constraints as --nhc
+            # (zero lateral and vertical body velocity at the same epochs, σ the scenario's): the simulated
+            # constraint noise is a draw the file cannot carry, so these runs agree with the scenario's within σ
+            if np.isfinite(a.v_b[:, 0]).all():
+                files["odometer"] = "odometer.csv"
+                write_columns_csv(d / "odometer.csv", {"time_s": a.t_s, "speed_mps": a.v_b[:, 0],
+                                                       "sigma_mps": a.sigma_mps[:, 0]})
+            if np.isfinite(a.v_b[:, 1:]).all():
+                files["nhc"] = ""
+                files["nhc-sigma"] = f"{float(a.sigma_mps[0, 1]):g}"
         else:
             v = a.v_n
             fn = "zupt_velocity.csv" if a.kind == "zupt" else "velocity.csv"
@@ -270,7 +281,8 @@ def write_records(res: ScenarioResult, outdir):
 
     ``imu.csv`` (rates in deg/h and m/s², the held temperature reading), the aiding
     (``position.csv``, ``velocity.csv``; a ZUPT with the drawn residual motion of the parked vehicle
-    is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format),
+    is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format; an odometer as
+    ``odometer.csv``, its constraints as ``--nhc``),
     ``truth.csv`` (true trajectory and gyro bias at the epochs), the calibration record
     (``calibration.csv``), the fitted model(s) and ``commands.txt`` with the ``insthermal
     navigate`` line that reproduces each variant. With ``calibration.field_runs``: each field run's IMU log
@@ -393,10 +405,10 @@ def _navigate_line(imu, opts, model=None, files=None, vertical=None, info=None):
     cmd = f"insthermal navigate {imu} {opts}" + (f" -m {model}" if model else "")
     if files is None:
         return cmd + " --vertical hold"
+    aid = "".join(f" --{k} {fn}" if fn else f" --{k}" for k, fn in files.items())  # "": a flag (--nhc)
     if info is None:
-        return cmd + "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {vertical}"
-    return (cmd + "".join(f" --{k} {fn}" for k, fn in files.items()) + f" --vertical {vertical} "
-            + " ".join(_ekf_flags(info)))
+        return cmd + aid + f" --vertical {vertical}"
+    return cmd + aid + f" --vertical {vertical} " + " ".join(_ekf_flags(info))
 
 
 def _ekf_flags(info):

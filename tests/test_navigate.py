@@ -237,6 +237,42 @@ def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
     assert s["aiding"]["position"]["used"] == 900
 
 
+def test_simulate_records_of_a_body_velocity_scenario(tmp_path):
+    """simulate --records on the NHC/odometer scenario was an internal error (AttributeError: 'BodyVelocity' has no
+    v_n). It writes the odometer as navigate reads it and the constraints as --nhc; the run from the files is
+    consistent with its σ and with the scenario's (the constraints' simulated noise is a draw the files cannot
+    carry: agreement within σ, not to rounding)."""
+    text = (SCENARIO_DIR / "land_vehicle_nhc.toml").read_text()
+    text = text.replace("duration_s = 3600.0", "duration_s = 600.0").replace("duration_s = 7200.0",
+                                                                             "duration_s = 1800.0")
+    scn = tmp_path / "nhc.toml"
+    scn.write_text(text.replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0"))
+    exe = [sys.executable, "-m", "insthermal.cli"]
+    out = tmp_path / "sim"
+    r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    summ = json.loads(r.stdout)
+    rec = out / "records"
+    odo = np.genfromtxt(rec / "odometer.csv", delimiter=",", names=True)
+    assert odo.size == 600 and np.allclose(odo["sigma_mps"], 0.05) and np.all(np.isfinite(odo["speed_mps"]))
+    nav = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
+    assert "--odometer odometer.csv --nhc --nhc-sigma 0.05 " in nav
+    r = subprocess.run(exe + nav.split()[1:], cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    s = json.loads((rec / "nav_rbf_ekf" / "summary.json").read_text())
+    assert s["aiding"]["nhc"]["used"] == 600
+    r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    sol = np.genfromtxt(rec / "nav_rbf_ekf" / "solution.csv", delimiter=",", names=True)
+    for a in ("roll", "pitch", "yaw"):
+        sig = float(np.sqrt(np.mean(sol[f"sigma_{a}_deg"] ** 2)))
+        mine, theirs = got["attitude_error_deg"][a]["rms"], summ["rbf+ekf"]["attitude_error_deg"][a]["rms"]
+        assert mine < 3 * sig and abs(mine - theirs) < 3 * sig, (a, mine, theirs, sig)
+
+
 def _nav_csv(path, n=200, rate=10.0, accel=True, temp=True):
     t = (np.arange(n) + 1) / rate
     cols = {"time_s": t, "gyro_x": np.full(n, 11.52), "gyro_y": np.zeros(n), "gyro_z": np.full(n, -9.67)}
