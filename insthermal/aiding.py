@@ -311,13 +311,20 @@ class BodyVelocity(Measurement):
 
 
 def read_odometer_csv(path, sigma_mps, nhc_sigma_mps=None):
-    """Odometer speeds ``time_s, speed_mps[, sigma_mps]`` → :class:`BodyVelocity` (+ NHC if its σ is given)."""
+    """Odometer speeds ``time_s, speed_mps[, sigma_mps][, v_right_mps, v_down_mps]`` → :class:`BodyVelocity`
+    (+ the lateral and vertical constraints if their σ is given: zero, or the file's ``v_right_mps`` and
+    ``v_down_mps`` where it has them — a modelled side slip or suspension motion, or a simulation's draw)."""
     name = str(path)
-    _, d, _ = read_table_csv(path, ("time_s", "speed_mps"), optional=("sigma_mps",), name=name)
+    _, d, _ = read_table_csv(path, ("time_s", "speed_mps"), optional=("sigma_mps", "v_right_mps", "v_down_mps"),
+                             name=name)
     t = d["time_s"]
     so = d.get("sigma_mps", np.full(t.size, float(sigma_mps)))
+    given = [k for k in ("v_right_mps", "v_down_mps") if k in d]
+    if given and nhc_sigma_mps is None:
+        raise ValueError(f"{name}: has {' and '.join(given)}, the lateral and vertical constraints' values: give "
+                         "--nhc (nhc_sigma_mps) to use them")
     lat = np.zeros(t.size) if nhc_sigma_mps is not None else np.full(t.size, np.nan)
-    v = np.column_stack([d["speed_mps"], lat, lat])
+    v = np.column_stack([d["speed_mps"], d.get("v_right_mps", lat), d.get("v_down_mps", lat)])
     sn = np.nan if nhc_sigma_mps is None else float(nhc_sigma_mps)
     return BodyVelocity(t, v, np.column_stack([so, np.full(t.size, sn), np.full(t.size, sn)]), name)
 

@@ -257,16 +257,15 @@ def _write_run(d, rec, aiding):
                                                    "longitude_deg": np.degrees(a.llh[:, 1]), "height_m": a.llh[:, 2],
                                                    "sigma_m": a.sigma_m[:, 0]})
         elif a.kind == "nhc":
-            # the odometer as navigate reads it (time_s, speed_mps, sigma_mps) and the constraints as --nhc
-            # (zero lateral and vertical body velocity at the same epochs, σ the scenario's): the simulated
-            # constraint noise is a draw the file cannot carry, so these runs agree with the scenario's within σ
-            if np.isfinite(a.v_b[:, 0]).all():
-                files["odometer"] = "odometer.csv"
-                write_columns_csv(d / "odometer.csv", {"time_s": a.t_s, "speed_mps": a.v_b[:, 0],
-                                                       "sigma_mps": a.sigma_mps[:, 0]})
+            # the odometer as navigate reads it, and the constraints as --nhc with the values the simulation drew
+            # (v_right_mps, v_down_mps: its constraint noise), so that the runs from the files are the scenario's
+            files["odometer"] = "odometer.csv"
+            cols = {"time_s": a.t_s, "speed_mps": a.v_b[:, 0], "sigma_mps": a.sigma_mps[:, 0]}
             if np.isfinite(a.v_b[:, 1:]).all():
+                cols.update(v_right_mps=a.v_b[:, 1], v_down_mps=a.v_b[:, 2])
                 files["nhc"] = ""
-                files["nhc-sigma"] = f"{float(a.sigma_mps[0, 1]):g}"
+                files["nhc-sigma"] = f"{float(a.sigma_mps[0, 1])!r}"
+            write_columns_csv(d / "odometer.csv", cols)
         else:
             v = a.v_n
             fn = "zupt_velocity.csv" if a.kind == "zupt" else "velocity.csv"
@@ -282,7 +281,7 @@ def write_records(res: ScenarioResult, outdir):
     ``imu.csv`` (rates in deg/h and m/s², the held temperature reading), the aiding
     (``position.csv``, ``velocity.csv``; a ZUPT with the drawn residual motion of the parked vehicle
     is written as ``zupt_velocity.csv``, a zero-velocity fix in the velocity format; an odometer as
-    ``odometer.csv``, its constraints as ``--nhc``),
+    ``odometer.csv`` with the constraints' drawn values, navigated with ``--nhc``),
     ``truth.csv`` (true trajectory and gyro bias at the epochs), the calibration record
     (``calibration.csv``), the fitted model(s) and ``commands.txt`` with the ``insthermal
     navigate`` line that reproduces each variant. With ``calibration.field_runs``: each field run's IMU log

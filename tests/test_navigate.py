@@ -239,9 +239,8 @@ def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
 
 def test_simulate_records_of_a_body_velocity_scenario(tmp_path):
     """simulate --records on the NHC/odometer scenario was an internal error (AttributeError: 'BodyVelocity' has no
-    v_n). It writes the odometer as navigate reads it and the constraints as --nhc; the run from the files is
-    consistent with its σ and with the scenario's (the constraints' simulated noise is a draw the files cannot
-    carry: agreement within σ, not to rounding)."""
+    v_n). It writes the odometer as navigate reads it, with the constraints' drawn values (v_right_mps, v_down_mps),
+    and commands.txt navigates it with --nhc: the scenario's rbf+ekf numbers, reproduced from the shell."""
     text = (SCENARIO_DIR / "land_vehicle_nhc.toml").read_text()
     text = text.replace("duration_s = 3600.0", "duration_s = 600.0").replace("duration_s = 7200.0",
                                                                              "duration_s = 1800.0")
@@ -255,22 +254,29 @@ def test_simulate_records_of_a_body_velocity_scenario(tmp_path):
     summ = json.loads(r.stdout)
     rec = out / "records"
     odo = np.genfromtxt(rec / "odometer.csv", delimiter=",", names=True)
-    assert odo.size == 600 and np.allclose(odo["sigma_mps"], 0.05) and np.all(np.isfinite(odo["speed_mps"]))
+    assert odo.size == 600 and np.allclose(odo["sigma_mps"], 0.05)
+    # the constraints' values: the simulated side slip and suspension draw, within a few σ of zero
+    assert 0.03 < np.std(odo["v_right_mps"]) < 0.07 and 0.03 < np.std(odo["v_down_mps"]) < 0.07
     nav = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
     assert "--odometer odometer.csv --nhc --nhc-sigma 0.05 " in nav
     r = subprocess.run(exe + nav.split()[1:], cwd=rec, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+    assert "disagrees with its measurements" not in r.stderr, r.stderr
     s = json.loads((rec / "nav_rbf_ekf" / "summary.json").read_text())
     assert s["aiding"]["nhc"]["used"] == 600
     r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     got = json.loads(r.stdout)
-    sol = np.genfromtxt(rec / "nav_rbf_ekf" / "solution.csv", delimiter=",", names=True)
     for a in ("roll", "pitch", "yaw"):
-        sig = float(np.sqrt(np.mean(sol[f"sigma_{a}_deg"] ** 2)))
-        mine, theirs = got["attitude_error_deg"][a]["rms"], summ["rbf+ekf"]["attitude_error_deg"][a]["rms"]
-        assert mine < 3 * sig and abs(mine - theirs) < 3 * sig, (a, mine, theirs, sig)
+        for k in ("rms", "max", "final"):
+            assert got["attitude_error_deg"][a][k] == pytest.approx(summ["rbf+ekf"]["attitude_error_deg"][a][k],
+                                                                    rel=1e-6, abs=1e-9)
+    # the constraints' values are the file's: without them the lateral velocity reads as zero, refused loudly
+    from insthermal.aiding import read_odometer_csv
+
+    with pytest.raises(ValueError, match="has v_right_mps and v_down_mps.*give --nhc"):
+        read_odometer_csv(rec / "odometer.csv", 0.05)
 
 
 def _nav_csv(path, n=200, rate=10.0, accel=True, temp=True):
