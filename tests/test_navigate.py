@@ -204,6 +204,25 @@ def _small_scenario(tmp_path):
     return p
 
 
+def _replay_rbf_ekf(rec, summ):
+    """commands.txt's rbf+ekf navigate line and compare, run in the records directory ``rec``: the attitude errors
+    are the scenario's (``summ``) to 1e-6. Returns (compare's JSON, (the navigate line, its stderr))."""
+    exe = [sys.executable, "-m", "insthermal.cli"]
+    nav = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
+    r = subprocess.run(exe + nav.split()[1:], cwd=rec, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    err = r.stderr
+    r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout)
+    for a in ("roll", "pitch", "yaw"):
+        for k in ("rms", "max", "final"):
+            assert got["attitude_error_deg"][a][k] == pytest.approx(summ["rbf+ekf"]["attitude_error_deg"][a][k],
+                                                                    rel=1e-6, abs=1e-9)
+    return got, (nav, err)
+
+
 def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
     """simulate --records → navigate → compare reproduces the scenario's rbf+ekf attitude errors."""
     scn = _small_scenario(tmp_path)
@@ -218,18 +237,7 @@ def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
     assert json.loads((rec / "calibration.units.json").read_text())["gyro"] == "rad/s"
     assert {k: v for k, v in json.loads((rec / "imu.units.json").read_text()).items() if k in ("gyro", "accel")} \
         == {"gyro": "deg/h", "accel": "m/s2"}
-    cmds = [line for line in (rec / "commands.txt").read_text().splitlines() if line.startswith("insthermal")]
-    nav = next(c for c in cmds if c.endswith("-o nav_rbf_ekf")).split()[1:]
-    r = subprocess.run(exe + nav, cwd=rec, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    got = json.loads(r.stdout)
-    for a in ("roll", "pitch", "yaw"):
-        for k in ("rms", "max", "final"):
-            assert got["attitude_error_deg"][a][k] == pytest.approx(summ["rbf+ekf"]["attitude_error_deg"][a][k],
-                                                                    rel=1e-6, abs=1e-9)
+    got, _ = _replay_rbf_ekf(rec, summ)
     for a in "xyz":
         assert got["gyro_bias_error_dph"][a]["rms"] == pytest.approx(
             summ["rbf+ekf"]["gyro_bias_error_dph"][a]["rms"], rel=1e-6)
@@ -257,21 +265,11 @@ def test_simulate_records_of_a_body_velocity_scenario(tmp_path):
     assert odo.size == 600 and np.allclose(odo["sigma_mps"], 0.05)
     # the constraints' values: the simulated side slip and suspension draw, within a few σ of zero
     assert 0.03 < np.std(odo["v_right_mps"]) < 0.07 and 0.03 < np.std(odo["v_down_mps"]) < 0.07
-    nav = next(c for c in (rec / "commands.txt").read_text().splitlines() if c.endswith("-o nav_rbf_ekf"))
+    _, (nav, err) = _replay_rbf_ekf(rec, summ)
     assert "--odometer odometer.csv --nhc --nhc-sigma 0.05 " in nav
-    r = subprocess.run(exe + nav.split()[1:], cwd=rec, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert "disagrees with its measurements" not in r.stderr, r.stderr
+    assert "disagrees with its measurements" not in err, err
     s = json.loads((rec / "nav_rbf_ekf" / "summary.json").read_text())
     assert s["aiding"]["nhc"]["used"] == 600
-    r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    got = json.loads(r.stdout)
-    for a in ("roll", "pitch", "yaw"):
-        for k in ("rms", "max", "final"):
-            assert got["attitude_error_deg"][a][k] == pytest.approx(summ["rbf+ekf"]["attitude_error_deg"][a][k],
-                                                                    rel=1e-6, abs=1e-9)
     # the constraints' values are the file's: without them the lateral velocity reads as zero, refused loudly
     from insthermal.aiding import read_odometer_csv
 
