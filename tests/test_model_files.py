@@ -32,6 +32,10 @@ from insthermal.model import ThermalBiasModel
     (lambda d: d["normalisation"].update(y_scale=[1.0] * 3), r"`normalisation`: unknown field.*'y_scale'"),
     (lambda d: d["axes"][2].update(enable=False), r"axes\[2\]: unknown field.*'enable'"),
     (lambda d: d["axes"][0]["network"].update(weight=[0.0]), r"`network`: unknown field.*'weight'"),
+    # a boolean for a number (seed 100): true was read as 1
+    (lambda d: d["params"].update(rate_window_s=True), "`rate_window_s` must be a number of seconds"),
+    (lambda d: d["params"].update(n_centers=True), "`n_centers` must be a number"),
+    (lambda d: d["params"].update(affine="yes"), "`affine` must be true or false"),
 ])
 def test_an_edited_model_file_is_refused_not_ignored(model_dict, edit, match):
     d = copy.deepcopy(model_dict)
