@@ -108,9 +108,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     z, H, R, y, S = np.empty(3), np.empty((3, n)), np.empty((3, 3)), np.empty(3), np.empty((3, 3))
     HP, KT, DT, SI, G = np.empty((3, n)), np.empty((3, n)), np.empty((3, n)), np.empty((3, 3)), np.empty((3, 3))
     nz, ptr = np.empty(3 * n, dtype=np.int64), np.empty(4, dtype=np.int64)
-    cmax = 1
-    for i in range(E):
-        cmax = max(cmax, j1[i] - j0[i])
+    cmax = max(1, np.max(j1 - j0)) if E else 1
     d_buf, v_buf = np.empty((cmax, 3)), np.empty((cmax, 3))
     elapsed = 0.0
     C2, f3, w3, vn, pb = np.empty((3, 3)), np.empty(3), np.zeros(3), np.empty(3), np.empty((3, 3))
@@ -161,10 +159,6 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             hq[c] = 0.5 * T * qc[c]
         _kf_predict_diag(Phi, PhiT, P, hq, x, M, Tm, Pn, xn)
         P, Pn, x, xn = Pn, P, xn, x
-        if i == E - 1:
-            Qd = (Phi * hq) @ PhiT
-            for c in range(n):
-                Qd[c, c] += hq[c]
         for c in range(gb.shape[0]):
             gb[c] = gb[c] * math.exp(gm_rate[c] * T)
         elapsed += T
@@ -211,6 +205,11 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             B_o[k, :] = gt
         _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k],
                iat, dT_ep[k], pb)
+    if E:
+        # the last epoch's Q_d (what the filter object keeps): its Φ, Φᵀ and ½Δt·Q_c are still in their buffers
+        Qd = (Phi * hq) @ PhiT
+        for c in range(n):
+            Qd[c, c] += hq[c]
     return x, P, Phi, Qd, elapsed
 
 

@@ -47,6 +47,7 @@ def declared_units(path, name=None):
     import json
 
     from insthermal.fileio import TIME_FORMATS, _open_text
+    from insthermal.screening import check_known_keys
     from insthermal.units import ACCEL_UNITS, GYRO_UNITS, TEMPERATURE_UNITS, accel_unit_factor, canonical_gyro_unit
 
     name = str(path) if name is None else name
@@ -62,11 +63,8 @@ def declared_units(path, name=None):
         if not (isinstance(d, dict) and d.get("format") == "insthermal-units"
                 and all(isinstance(d.get(k, ""), str) for k in ("gyro", "accel", "temperature", "time"))):
             raise ValueError(f"{side}: not an insthermal units file (format 'insthermal-units', string units)")
-        unknown = sorted(set(d) - {"format", "file", "gyro", "accel", "temperature", "time"})
-        if unknown:
-            # a misspelt key ("gyro_unit", "Gyro") would leave its unit undeclared, silently
-            raise ValueError(f"{side}: unknown key(s) {', '.join(map(repr, unknown))}; a units file holds format, "
-                             "file, gyro, accel, temperature and time")
+        # a misspelt key ("gyro_unit", "Gyro") would leave its unit undeclared, silently
+        check_known_keys(d, ("format", "file", "gyro", "accel", "temperature", "time"), str(side))
         if d.get("file") not in (None, os.path.basename(str(path))):
             raise ValueError(f"{side}: the units of {d['file']!r}, not of {os.path.basename(str(path))!r}")
         pre = [UNITS_PREFIX + " " + ", ".join(f"{k}={d[k]}" for k in ("gyro", "accel", "temperature", "time")

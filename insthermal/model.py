@@ -165,15 +165,7 @@ class ThermalBiasModel:
         if not (is_positive_number(self.rate_window_s) and self.rate_window_s <= 1e6):
             # a rate model's predictions depend on it: true, text or 0 (a model file's edit) would change them
             raise ValueError(f"`rate_window_s` must be a number of seconds in (0, 1e6], got {self.rate_window_s!r}")
-        if not isinstance(self.affine, bool | np.bool_):
-            raise ValueError(f"`affine` must be true or false, got {self.affine!r}")
-        for k in ("n_centers", "max_centers", "rho") + (() if self.width is None else ("width",)):
-            v = getattr(self, k)
-            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) \
-                    or not math.isfinite(v):
-                raise ValueError(f"`{k}` must be a number, got {v!r}")
-        RBFNetwork(method=self.method, n_centers=self.n_centers, width=self.width, rho=self.rho,
-                   max_centers=self.max_centers, affine=self.affine)._check_params()
+        self._new_net()._check_params()  # the network's parameters, as its own fit checks them
         mw = self.median_window
         if not (isinstance(mw, int | float) and not isinstance(mw, bool) and math.isfinite(mw)) \
                 or int(mw) != mw or mw < 0 or (

@@ -85,7 +85,6 @@ def _sorted_unique(a):
     return s[np.r_[True, s[1:] != s[:-1]]] if s.size else s
 
 
-
 def _event_epochs(a, t_s, t0, dt, name):
     """Sample index (epoch end, 1 … N) of every aiding time; -1 where outside the record."""
     t = a.t_s

@@ -256,6 +256,14 @@ class RBFNetwork:
     def _check_params(self):
         if self.method not in ("uniform", "ols"):
             raise ValueError(f"`method` must be 'uniform' or 'ols', got {self.method!r}")
+        if not isinstance(self.affine, bool | np.bool_):
+            raise ValueError(f"`affine` must be true or false, got {self.affine!r}")
+        for k in ("n_centers", "max_centers", "rho") + (() if self.width is None else ("width",)):
+            v = getattr(self, k)
+            # a boolean is no number (true was read as 1), and text or NaN would fail the bounds below obscurely
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) \
+                    or not math.isfinite(v):
+                raise ValueError(f"`{k}` must be a number, got {v!r}")
         if self.method == "uniform" and (int(self.n_centers) != self.n_centers or self.n_centers < 0
                                          or (self.n_centers == 0 and not self.affine)):
             raise ValueError(

@@ -194,14 +194,19 @@ def test_zero_velocity_updates_on_a_moving_vehicle_are_named_as_the_cause():
     assert not [x for x in w if "zero-velocity updates" in str(x.message)]
 
 
-def _small_scenario(tmp_path):
-    text = (SCENARIO_DIR / "land_vehicle_position.toml").read_text()
-    text = text.replace("duration_s = 3600.0", "duration_s = 900.0").replace("duration_s = 7200.0",
-                                                                             "duration_s = 1800.0")
-    text = text.replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0")
-    p = tmp_path / "lv.toml"
-    p.write_text(text)
-    return p
+def _simulate_records(tmp_path, scenario="land_vehicle_position.toml", duration_s=900.0):
+    """A shipped scenario shortened to ``duration_s`` (a 1800 s bench run, a 20 Hz IMU), simulated with --records
+    from the shell: (its summary, the records directory)."""
+    text = (SCENARIO_DIR / scenario).read_text()
+    text = text.replace("duration_s = 3600.0", f"duration_s = {duration_s}").replace("duration_s = 7200.0",
+                                                                                     "duration_s = 1800.0")
+    scn = tmp_path / "small.toml"
+    scn.write_text(text.replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0"))
+    out = tmp_path / "sim"
+    r = subprocess.run([sys.executable, "-m", "insthermal.cli", "simulate", str(scn), "-o", str(out), "--records",
+                        "--json", "--no-progress"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout), out / "records"
 
 
 def _replay_rbf_ekf(rec, summ):
@@ -225,14 +230,7 @@ def _replay_rbf_ekf(rec, summ):
 
 def test_simulate_records_navigate_compare_from_the_shell(tmp_path):
     """simulate --records → navigate → compare reproduces the scenario's rbf+ekf attitude errors."""
-    scn = _small_scenario(tmp_path)
-    exe = [sys.executable, "-m", "insthermal.cli"]
-    out = tmp_path / "sim"
-    r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    summ = json.loads(r.stdout)
-    rec = out / "records"
+    summ, rec = _simulate_records(tmp_path)
     # the records say their units beside them: what fit and navigate read without a unit option
     assert json.loads((rec / "calibration.units.json").read_text())["gyro"] == "rad/s"
     assert {k: v for k, v in json.loads((rec / "imu.units.json").read_text()).items() if k in ("gyro", "accel")} \
@@ -249,18 +247,7 @@ def test_simulate_records_of_a_body_velocity_scenario(tmp_path):
     """simulate --records on the NHC/odometer scenario was an internal error (AttributeError: 'BodyVelocity' has no
     v_n). It writes the odometer as navigate reads it, with the constraints' drawn values (v_right_mps, v_down_mps),
     and commands.txt navigates it with --nhc: the scenario's rbf+ekf numbers, reproduced from the shell."""
-    text = (SCENARIO_DIR / "land_vehicle_nhc.toml").read_text()
-    text = text.replace("duration_s = 3600.0", "duration_s = 600.0").replace("duration_s = 7200.0",
-                                                                             "duration_s = 1800.0")
-    scn = tmp_path / "nhc.toml"
-    scn.write_text(text.replace("imu_rate_hz = 100.0", "imu_rate_hz = 20.0"))
-    exe = [sys.executable, "-m", "insthermal.cli"]
-    out = tmp_path / "sim"
-    r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress"],
-                       capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    summ = json.loads(r.stdout)
-    rec = out / "records"
+    summ, rec = _simulate_records(tmp_path, "land_vehicle_nhc.toml", 600.0)
     odo = np.genfromtxt(rec / "odometer.csv", delimiter=",", names=True)
     assert odo.size == 600 and np.allclose(odo["sigma_mps"], 0.05)
     # the constraints' values: the simulated side slip and suspension draw, within a few σ of zero

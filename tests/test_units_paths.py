@@ -111,7 +111,7 @@ def test_a_file_insthermal_writes_cannot_be_misread(tmp_path, capsys):
         read_record_csv(p)
     # a misspelt or corrupted key left its unit undeclared, silently (a mutation campaign, seed 97)
     side.write_text('{"format": "insthermal-units", "file": "calibration.csv", "gyro_unit": "rad/s"}')
-    with pytest.raises(ValueError, match="unknown key.*'gyro_unit'.*holds format, file, gyro, accel"):
+    with pytest.raises(ValueError, match="unknown field.*'gyro_unit'.*expected `format`, `file`, `gyro`, `accel`"):
         read_record_csv(p)
     # without its sidecar the rad/s numbers read as deg/h are far under the earth rate: said, on the small side too
     side.unlink()
