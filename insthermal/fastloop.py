@@ -18,7 +18,8 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
-from insthermal.ekf import _correct_nav, _reported, _reported_accel_var, _reported_bias_cov, _transition_into
+from insthermal.ekf import _correct_nav, _reported, _reported_accel_var, _reported_bias_cov
+from insthermal.errordynamics import _transition_into
 from insthermal.interrupts import uninterrupted
 from insthermal.kalman import _kf_predict_diag, _update_into
 from insthermal.rotation import quat_to_dcm_1, skew_1
