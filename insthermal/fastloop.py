@@ -21,7 +21,7 @@ from insthermal import earth
 from insthermal.ekf import _correct_nav, _reported, _reported_accel_var, _reported_bias_cov
 from insthermal.errordynamics import _transition_into
 from insthermal.interrupts import uninterrupted
-from insthermal.kalman import _kf_predict_diag, _update_into
+from insthermal.kalman import _kf_predict_diag, _qd_diag, _update_into
 from insthermal.rotation import quat_to_dcm_1, skew_1
 from insthermal.strapdown import _mechanize_kernel
 
@@ -102,7 +102,6 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     # arithmetic. P and x alternate between two buffers (predict and update write the other one).
     Phi, PhiT, Fd, F2, M, Tm = (np.eye(n), np.eye(n), np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
                                 np.empty((n, n)))
-    Qd = np.zeros((n, n))
     P, Pn = P.copy(), np.empty((n, n))
     x, xn = x.copy(), np.empty(n)
     # a measurement (≤ 3 rows) and the update's scratch (kalman._update_into)
@@ -206,11 +205,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             B_o[k, :] = gt
         _store(k, s, P, bi_cov, abe, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate_ep[k],
                iat, dT_ep[k], pb)
-    if E:
-        # the last epoch's Q_d (what the filter object keeps): its Φ, Φᵀ and ½Δt·Q_c are still in their buffers
-        Qd = (Phi * hq) @ PhiT
-        for c in range(n):
-            Qd[c, c] += hq[c]
+    # the last epoch's Q_d (what the filter object keeps): its Φ, Φᵀ and ½Δt·Q_c are still in their buffers
+    Qd = _qd_diag(Phi, PhiT, hq) if E else np.zeros((n, n))
     return x, P, Phi, Qd, elapsed
 
 

@@ -61,6 +61,16 @@ def _kf_predict_diag(F, FT, P, hq, x, M, T, P1, x1):
 
 
 @njit(cache=True)
+def _qd_diag(F, FT, hq):
+    """The trapezoidal Q_d = F·diag(hq)·Fᵀ + diag(hq) that :func:`_kf_predict_diag` folds into its product
+    (``hq`` = ½Δt·diag Q_c, ``FT`` = Fᵀ contiguous), as a matrix (n × n) for a caller that keeps it."""
+    Qd = (F * hq) @ FT
+    for c in range(hq.shape[0]):
+        Qd[c, c] += hq[c]
+    return Qd
+
+
+@njit(cache=True)
 def _kf_update(x, P, z, H, R):
     """filterpy's EKF update with a linear H (Joseph form), then P symmetrised and the NIS: one call.
 
