@@ -49,9 +49,10 @@ class Alignment:
     omega_b : ndarray, shape (3,)
         Mean compensated body rate, rad/s.
     heading_noise_rad : float
-        1σ of the heading from the gyro noise seen in the window (biases not included).
+        1σ of the heading from the gyro noise seen in the window (biases not included): the horizontal rates' noise
+        over the window, per axis, over Ω cos L.
     tilt_noise_rad : float
-        1σ of the tilts from the accelerometer noise seen in the window.
+        1σ of each tilt from the accelerometer noise seen in the window, per axis.
     """
 
     rpy: np.ndarray
@@ -267,8 +268,36 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
                       "deg/h; give --init-rpy for a trustworthy heading", AlignmentWarning, stacklevel=2)
     rpy = np.array([roll, pitch, yaw])
     return Alignment(rpy=rpy, C_nb=euler_to_dcm(rpy), span_s=(t_start, float(t[i1 - 1])), f_b=f, omega_b=w,
-                     heading_noise_rad=float(math.hypot(sw[0], sw[1]) / om_h),
-                     tilt_noise_rad=float(math.hypot(sf[0], sf[1]) / g))
+                     # per axis: the heading error is the east rate's noise over Ω cos L, each tilt one horizontal
+                     # accelerometer's over g (the RMS of the two horizontal axes; their norm had been √2 too much)
+                     heading_noise_rad=float(math.sqrt(0.5 * (sw[0] ** 2 + sw[1] ** 2)) / om_h),
+                     tilt_noise_rad=float(math.sqrt(0.5 * (sf[0] ** 2 + sf[1] ** 2)) / g))
+
+
+def initial_attitude_sigma(al, bias_sigma_rad, heading_given=False):
+    """The initial attitude σ of a run that aligned itself.
+
+    The bias part (b/g on the tilts, ε/(Ω cos L) on the heading: :func:`insthermal.tuning.alignment_sigmas_deg`)
+    with the noise the alignment saw over its window added in quadrature. Over a short window the gyro noise
+    outweighs the bias term (a navigation-grade FOG over 60 s: 0.078° against 0.05°), and a filter told the bias
+    term alone starts over-confident in heading.
+
+    Parameters
+    ----------
+    al : Alignment
+    bias_sigma_rad : array_like, shape (3,)
+        The configured roll, pitch, heading σ, rad.
+    heading_given : bool
+        The heading was given (``init_heading``), not gyrocompassed: its σ is the given one.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        rad, at most π.
+    """
+    hn = 0.0 if heading_given else al.heading_noise_rad
+    noise = np.array([al.tilt_noise_rad, al.tilt_noise_rad, hn])
+    return np.minimum(np.hypot(np.asarray(bias_sigma_rad, dtype=float), noise), math.pi)
 
 
 def start_at_window(record, aids, model, cfg, info):

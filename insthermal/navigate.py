@@ -320,8 +320,16 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
         if np.isfinite(dist) and dist > 0:  # (a model with every axis switched off has no range: nan)
             p0_extra = (th.tc_gx * dist) ** 2
             info["initial_extrapolation_c"] = dist
-    rpy0 = np.asarray(cfg.init_rpy, dtype=float) if cfg.init_rpy is not None else \
-        _align(record, model, th.rate, llh0, cfg, info)[0]
+    if cfg.init_rpy is not None:
+        rpy0 = np.asarray(cfg.init_rpy, dtype=float)
+    else:
+        rpy0, al = _align(record, model, th.rate, llh0, cfg, info)
+        if use_filter:
+            from insthermal.alignment import initial_attitude_sigma
+
+            sig = initial_attitude_sigma(al, ekf_cfg.att_sigma_rad, cfg.init_heading is not None)
+            info["alignment"]["initial_sigma_deg"] = [float(x) for x in np.degrees(sig)]
+            ekf_cfg = dataclasses.replace(ekf_cfg, att_sigma_rad=tuple(float(x) for x in sig))
     s = NavState(float(llh0[0]), float(llh0[1]), float(llh0[2]), v0, euler_to_quat(rpy0), None, None).to_array()
     ekf = ResidualBiasEKF(ekf_cfg, engine=cfg.engine) if use_filter else None
     if ekf is not None and p0_extra is not None:

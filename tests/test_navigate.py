@@ -8,6 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
+from scipy.stats import chi2
 
 from insthermal import earth
 from insthermal.alignment import coarse_alignment
@@ -120,6 +121,34 @@ def test_coarse_alignment_closed_form(rpy_deg, lat_deg, seed):
     assert abs(psi[2]) < 1.5 * abs(eps_n[1]) / om + 3 * arw_noise, (psi[2] / ARCMIN, eps_n / DPH_TO_RPS)
     # and the error is the closed form itself, not just bounded: ψ_D ≈ −ε_E/(Ω cos L) within the noise
     assert abs(psi[2] + eps_n[1] / om) < 0.5 * abs(eps_n[1]) / om + 3 * arw_noise
+
+
+def test_a_self_aligned_start_has_the_sigma_of_its_alignment():
+    """A short alignment is noise-limited: over 60 s a navigation-grade FOG's ARW gives 0.078° of heading against the
+    0.05° its turn-on bias does. Over 200 seeds of a static unit aligned by ``navigate`` itself, the initial
+    attitude error over its σ is χ²(1) per axis: the mean of (e/σ)² lies in the 95 % band of χ²(200)/200 (a σ of
+    the bias term alone gives about 3.3 on the heading)."""
+    from insthermal.tuning import nav_config
+
+    z = []
+    for seed in range(200):
+        traj = tj.static(70.0, 10, 40.0, rpy_deg=(2.0, -1.0, 30.0))
+        rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=seed, noise=True, thermal=False))
+        cfg = nav_config("navigation-fog", rec, init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])),
+                         align_s=60.0)
+        with warnings.catch_warnings():
+            # 70 s of ZUPTs: the NIS monitor's verdict on so short a run is not what this test is about
+            warnings.simplefilter("ignore", NavigationWarning)
+            sol = navigate(rec, make_aiding(traj, truth, "zupt", 0.001, seed), None, cfg)
+        z.append(judge(sol, traj, truth).att_err[0] / np.sqrt(np.diag(sol.P_att[0])))
+    lo, hi = chi2.ppf([0.025, 0.975], 200) / 200
+    mean_z2 = np.mean(np.square(z), axis=0)
+    assert np.all((mean_z2 > lo) & (mean_z2 < hi)), mean_z2
+    # the heading σ is the quadrature sum of the bias term and the window's noise (ARW/√T over Ω cos L)
+    arw = get_preset("navigation").gyro_arw_dpsh * math.radians(1) / 60 / math.sqrt(60.0)
+    noise = arw / (earth.OMEGA_IE * math.cos(math.radians(40.0)))
+    bias = 0.01 * DPH_TO_RPS / (earth.OMEGA_IE * math.cos(math.radians(40.0)))
+    assert math.sqrt(sol.P_att[0, 2, 2]) == pytest.approx(math.hypot(bias, noise), rel=0.15)
 
 
 def test_alignment_refuses_a_moving_unit():
