@@ -64,6 +64,9 @@ class Alignment:
     tilt_noise_rad: float
 
 
+_STAMP_TOL_S = 1e-9  # s: far under any IMU interval, far over a time stamp's rounding
+
+
 def static_thresholds(gyro_arw_dpsh=None, accel_vrw_mpsph=None):
     """The static test's limits on 1 s means: 0.1 deg/s and 0.1 m/s² (a parked vehicle rocks), or six times the 1 s
     noise of a noisier unit's datasheet (ARW/√1 s, VRW/√1 s) where that is larger."""
@@ -205,7 +208,9 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
         if not is_positive_number(align_s):
             raise ValueError(f"`align_s` must be positive, got {align_s!r}")
         i0, t_start = 0, record.t0_s
-        i1 = int(np.searchsorted(t - record.t0_s, align_s, side="right"))
+        # a sample stamped at align_s belongs to the window to the rounding of written time stamps (a CSV's
+        # 59.99999999999999 and 60.000000000000014 are both the 60 s sample)
+        i1 = int(np.searchsorted(t - record.t0_s, align_s + _STAMP_TOL_S, side="right"))
         what = f"first {align_s:g} s, `align_s` (--align-s)"
     else:
         a, b = (float(x) for x in window_s)

@@ -119,7 +119,7 @@ def _align(record, model, rate, llh0, cfg, info):
     f_align = None
     if model is not None:
         # the prediction over the window's rows only
-        end = float(win[1]) if win is not None else t0 + cfg.align_s
+        end = float(win[1]) if win is not None else t0 + cfg.align_s + 1e-9  # (alignment._STAMP_TOL_S)
         na = int(np.searchsorted(t_s, end, side="right"))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)

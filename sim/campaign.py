@@ -326,7 +326,9 @@ def write_records(res: ScenarioResult, outdir):
     llh = g15((np.degrees(traj.lat[0]), np.degrees(traj.lon[0]), traj.h[0]))
     r0 = g15(np.degrees(traj.rpy(np.array([0]))[0]))
     v0 = g15(traj.v_n[0])
-    opts = (f"--init-llh={llh} --init-rpy={r0} --init-vel={v0} --output-interval-s {1.0 / aid['rate_hz']!r}")
+    start = (f"--align-s {r['align_s']!r}" if scn["ekf"]["initial_attitude"] == "aligned" else
+             f"--init-rpy={r0}")
+    opts = f"--init-llh={llh} {start} --init-vel={v0} --output-interval-s {1.0 / aid['rate_hz']!r}"
     lines = [f"# {scn.name}, seed {scn['run']['seed']}: reproduce each variant from these files", ""]
     if r.get("calibration") is not None and r.get("models"):
         lines += ["# the bench fit (calibration.csv holds rad/s: the simulator's own unit)"]
@@ -388,9 +390,10 @@ def _spec_flags(scn):
     """The filter options of a variant tuned from the specification: the datasheet and the model tune it; only
     what a user knows of the start (its σ) and which states to carry are said."""
     e = scn["ekf"]
-    out = ["--imu imu.toml", f"--init-tilt-sigma {float(e['initial_tilt_sigma_deg'])!r}",
-           f"--init-heading-sigma {float(e['initial_heading_sigma_deg'])!r}", "--init-pos-sigma 0.01",
-           "--init-vel-sigma 0.001"]
+    out = ["--imu imu.toml"] + ([] if e["initial_attitude"] == "aligned" else [
+        f"--init-tilt-sigma {float(e['initial_tilt_sigma_deg'])!r}",
+        f"--init-heading-sigma {float(e['initial_heading_sigma_deg'])!r}"]) + [
+        "--init-pos-sigma 0.01", "--init-vel-sigma 0.001"]
     if e["scale_factor_states"]:
         out.append("--scale-factor-states")
     if e["misalignment_states"]:

@@ -185,6 +185,10 @@ SCHEMA = {
             # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
             "initial_heading_sigma_deg": (_NUM, False, 0.05, _pos),
             "initial_tilt_sigma_deg": (_NUM, False, 0.005, _pos),
+            # where the start's attitude comes from: 'given' (the truth's, told the two σ above) or 'aligned' (the
+            # navigator's own static alignment over the trajectory's first still span, as a user's --align-s, with
+            # the σ of that alignment: the specification's bias terms and the window's noise)
+            "initial_attitude": (str, False, "given", lambda v: v in ("given", "aligned")),
             "scale_factor_states": (bool, False, False, None),
             "misalignment_states": (bool, False, False, None),
             # how the filter is tuned: 'specification' (the default: what a user has, the unit's datasheet and the

@@ -20,6 +20,7 @@ prediction is a deterministic input and the filter takes the residual;
 
 from __future__ import annotations
 
+import math
 import warnings
 from dataclasses import dataclass, field
 
@@ -198,7 +199,20 @@ def _world(scn, spec, tparams, seed):
                        nhc=aid["nhc"], nhc_sigma=aid["nhc_sigma_mps"], odometer_sigma=aid["odometer_sigma_mps"])
     init = dict(init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])), init_v_n=tuple(traj.v_n[0]),
                 init_rpy=tuple(initial_rpy(traj)), output_interval_s=m * traj.dt)
+    if scn["ekf"]["initial_attitude"] == "aligned":
+        init["init_rpy"], init["align_s"] = None, _first_still_s(scn, spec, record)
     return traj, sol, reading, record, truth, aids, init
+
+
+def _first_still_s(scn, spec, record):
+    """How long the record stands still from its start (whole seconds), found as a user's tool finds it: the
+    alignment window of ``ekf.initial_attitude = "aligned"``."""
+    from insthermal.alignment import find_still_spans, static_thresholds
+
+    spans = find_still_spans(record, None, *static_thresholds(spec.gyro_arw_dpsh, spec.accel_vrw_mpsph))
+    if spans.shape[0] == 0 or spans[0, 0] > record.t0_s + 1e-9:
+        raise ScenarioError(f"{scn.name}: ekf.initial_attitude = 'aligned' needs a trajectory that starts still")
+    return float(math.floor(spans[0, 1] - record.t0_s))
 
 
 def _field_recalibration(scn, spec, tparams, bench):
@@ -319,4 +333,4 @@ def run_scenario(scn: Scenario, progress=None):
     return ScenarioResult(scn, results, rbf, thermal,
                           records={"imu": record, "aiding": aids, "truth": truth, "trajectory": traj,
                                    "models": models, "calibration": cal_lab, "reading": reading,
-                                   "field_runs": field_runs})
+                                   "field_runs": field_runs, "align_s": init.get("align_s")})

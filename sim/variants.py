@@ -133,7 +133,9 @@ def specification_config(scn, spec, v, model, init, record, **extra):
     return nav_config(scenario_datasheet(scn, spec), record, model if use_ekf or model is not None else None,
                       scale_factor_states=e["scale_factor_states"] and use_ekf,
                       misalignment_states=e["misalignment_states"] and use_ekf,
-                      tilt_sigma_deg=e["initial_tilt_sigma_deg"], heading_sigma_deg=e["initial_heading_sigma_deg"],
+                      **({} if e["initial_attitude"] == "aligned" else
+                         {"tilt_sigma_deg": e["initial_tilt_sigma_deg"],
+                          "heading_sigma_deg": e["initial_heading_sigma_deg"]}),
                       overrides={"init_pos_sigma": 0.01, "init_vel_sigma": 0.001},
                       vertical=aid["vertical"] if use_ekf else "hold", use_filter=use_ekf, **init, **extra)
 

@@ -297,10 +297,13 @@ def test_a_record_beyond_its_specifications_range_is_refused_per_axis(tmp_path, 
         check_nav_units(rec, "deg/h", "m/s2", gyro_range_dps=150.0, accel_range_g=20.0)
 
 
-def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path):
+@pytest.mark.parametrize("start", ["given", "aligned"])
+def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path, start):
     """simulate --records with ekf.tuning = specification: the bench fit and the navigate lines of commands.txt use
     the written files only (imu.toml, the model, the record); the scenario's navigator configuration equals the one
-    built from those files, and the shell reproduces the scenario's errors."""
+    built from those files, and the shell reproduces the scenario's errors. With ``ekf.initial_attitude =
+    'aligned'`` the line aligns on the record's first still span (``--align-s``) instead of taking the truth's
+    attitude, and says no attitude σ."""
     import dataclasses
     import json
     import subprocess
@@ -319,7 +322,8 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path):
     exe = [sys.executable, "-m", "insthermal.cli"]
     out = tmp_path / "sim"
     r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress", "--set",
-                              "ekf.tuning=specification", "--set", "compensation.variants=['rbf+ekf']"],
+                              "ekf.tuning=specification", "--set", "compensation.variants=['rbf+ekf']", "--set",
+                              f"ekf.initial_attitude={start!r}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     summ = json.loads(r.stdout)
@@ -330,6 +334,8 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path):
     for flag in ("--gyro-temp-coeff", "--gyro-rate-coeff", "--gyro-bias-sigma", "--gyro-arw", "--accel-bias-sigma"):
         assert flag not in nav
     assert "--imu imu.toml" in nav and "-m model_rbf.json" in nav
+    if start == "aligned":
+        assert "--init-rpy" not in nav and "--init-heading-sigma" not in nav and "--align-s 60.0" in nav
     # the bench fit from the shell gives the scenario's model
     fit = next(c for c in cmds if c.startswith("insthermal fit"))
     r = subprocess.run(exe + fit.replace("-o model_rbf.json", "-o refit.json").split()[1:], cwd=rec,
@@ -350,13 +356,15 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path):
     from sim.scenario import load_scenario, run_scenario, with_overrides
 
     res = run_scenario(with_overrides(load_scenario(scn), ["ekf.tuning=specification",
-                                                           "compensation.variants=['rbf+ekf']"]))
+                                                           "compensation.variants=['rbf+ekf']",
+                                                           f"ekf.initial_attitude={start!r}"]))
     ncfg = res.variants["rbf+ekf"].solution.info["nav_config"]
     e = res.scenario["ekf"]
     files = nav_config(load_imu_spec(rec / "imu.toml"), read_nav_csv(rec / "imu.csv"),
                        load_model(rec / "model_rbf.json"), scale_factor_states=e["scale_factor_states"],
-                       misalignment_states=e["misalignment_states"], tilt_sigma_deg=e["initial_tilt_sigma_deg"],
-                       heading_sigma_deg=e["initial_heading_sigma_deg"],
+                       misalignment_states=e["misalignment_states"],
+                       **({} if start == "aligned" else {"tilt_sigma_deg": e["initial_tilt_sigma_deg"],
+                                                         "heading_sigma_deg": e["initial_heading_sigma_deg"]}),
                        overrides={"init_pos_sigma": 0.01, "init_vel_sigma": 0.001})
     assert files.ekf == ncfg.ekf
     for f in ("gyro_bias_temp_coeff", "gyro_bias_temp_coeff_extrapolated", "accel_bias_temp_coeff",
