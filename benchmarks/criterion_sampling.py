@@ -15,7 +15,7 @@ run. Part 2: the navigator on shipped cases (``spec_consistency.CASES``), over c
 the same fractions and the ANEES of all the batches' seeds pooled (a far tighter band).
 
 Run: ``python benchmarks/criterion_sampling.py [--batches 2000] [--cases land-thermal-off-ekf,...]
-[--nav-batches 10]``.
+[--nav-batches 10] [--set ekf.initial_attitude=aligned]``.
 """
 
 import argparse
@@ -125,7 +125,7 @@ def part_exact(batches, seeds=20, dof=3):
               f"{np.mean(b <= 0.90):>9.1%} {np.mean(b10 <= 0.90):>10.1%} | {np.mean(over):>13.1%}")
 
 
-def part_navigator(cases, nav_batches, first_seed, seeds=20):
+def part_navigator(cases, nav_batches, first_seed, seeds=20, extra=()):
     from spec_consistency import CASES
 
     from sim.campaign import nees_campaign
@@ -140,8 +140,9 @@ def part_navigator(cases, nav_batches, first_seed, seeds=20):
         for b in range(nav_batches):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + ("ekf.tuning=specification",),
-                                  runs=seeds, first_seed=first_seed + b * seeds)
+                r = nees_campaign(name, variant, dur, rate, cal,
+                                  over=tuple(over) + ("ekf.tuning=specification",) + tuple(extra), runs=seeds,
+                                  first_seed=first_seed + b * seeds)
             for k in got:
                 got[k].append(r[f"nees_{k}"])
         n_all = nav_batches * seeds
@@ -173,10 +174,12 @@ def main():
                     help="spec_consistency cases of the navigator part ('' for none)")
     ap.add_argument("--nav-batches", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=100)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every case of part 2 (ekf.initial_attitude=aligned)")
     a = ap.parse_args()
     part_exact(a.batches)
     if a.cases:
-        part_navigator(a.cases.split(","), a.nav_batches, a.first_seed)
+        part_navigator(a.cases.split(","), a.nav_batches, a.first_seed, extra=a.set)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ Each case runs a shipped scenario over seeds with ``ekf.tuning = "specification"
 attitude and gyro-bias blocks under the upper 95 % bound (one-sided: the thermal misfit is the same
 deterministic error in every seed), inside the two-sided band, and RMS(error/σ) per state.
 
-Run: ``python benchmarks/spec_consistency.py [--runs 20] [--cases land0,land5,...] [--first-seed 100]``.
+Run: ``python benchmarks/spec_consistency.py [--runs 20] [--cases land0,land5,...] [--first-seed 100]
+[--set ekf.initial_attitude=aligned]``.
 """
 
 import argparse
@@ -39,8 +40,9 @@ CASES = {
 }
 
 
-def measure(case, tuning, runs, first_seed=100):
+def measure(case, tuning, runs, first_seed=100, extra=()):
     name, variant, dur, rate, cal, over = CASES[case]
+    over = tuple(over) + tuple(extra)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + (f"ekf.tuning={tuning}",), runs=runs,
@@ -65,13 +67,16 @@ def main():
     ap.add_argument("--tunings", default="specification,scenario")
     ap.add_argument("--first-seed", type=int, default=100,
                     help="seeds FIRST … FIRST + runs − 1 (other seeds, other worlds)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario override for every case (ekf.initial_attitude=aligned: the navigator's own "
+                         "alignment instead of the truth's attitude)")
     a = ap.parse_args()
     print(f"{a.runs} seeds from {a.first_seed}; 'under' = ANEES under its upper 95 % bound, 'band' = inside the "
           "two-sided band")
     for case in a.cases.split(","):
         for tuning in a.tunings.split(","):
             t0 = time.perf_counter()
-            m = measure(case, tuning, a.runs, a.first_seed)
+            m = measure(case, tuning, a.runs, a.first_seed, a.set)
             line = f"{case:<21} {tuning:<13}"
             for k, lab in (("attitude", "att"), ("gyro_bias", "bias")):
                 under, band, mean, rz = m[k]

@@ -305,6 +305,69 @@ def initial_attitude_sigma(al, bias_sigma_rad, heading_given=False):
     return np.minimum(np.hypot(np.asarray(bias_sigma_rad, dtype=float), noise), math.pi)
 
 
+def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reprocessed=False, floor_rad=1e-7):
+    """The filter's initial covariance after a static self-alignment: the attitude error correlated with the bias
+    states that made it.
+
+    The levelling zeroes the apparent horizontal acceleration, so the tilt error is the accelerometer bias itself,
+    [f×]ψ = C_nb·δb_a on the horizontal rows (ψ_N = −(C_nb δb_a)_E/g, ψ_E = (C_nb δb_a)_N/g); the gyrocompass zeroes
+    the east tilt's drift, so ψ_D = −((C_nb δb_g)_E + Ω sin L·ψ_N)/(Ω cos L), δb_g the residual gyro bias (both its
+    parts where the instability has states). A filter that holds ψ and the biases independent is right about each
+    alone and wrong about their sum: over a land vehicle's turns its tilts turned over-confident (mean (e/σ)² 1.3
+    and 1.6 over 20 seeds).
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        The filter's initial covariance (states as :class:`insthermal.ekf.ResidualBiasEKF`): its attitude block
+        holds the σ the attitude is told (the alignment's bias terms and its window noise), which stays the
+        marginal where it exceeds the correlated part.
+    al : Alignment
+    lat : float
+        Latitude, rad.
+    i_instability : int
+        First of the gyro instability states, or −1.
+    heading_given : bool
+        The heading was given, not gyrocompassed: it keeps its own, independent σ.
+    reprocessed : bool
+        The filter will see the window's data again through its aiding (ZUPTs, velocity fixes or NHC in it): the
+        window's noise part is then told three times wider, so that the filter, which gyrocompasses on the same
+        data, does not count it twice (told as measured, a static unit's heading ended 1.4× over-confident in
+        variance after its 60 s window; three times leaves 10 % of it).
+    floor_rad : float
+        Least independent σ per attitude axis (keeps P positive definite).
+
+    Returns
+    -------
+    ndarray, shape (n, n)
+    """
+    P = np.array(P, dtype=float)
+    n = P.shape[0]
+    C = np.asarray(al.C_nb, dtype=float)
+    f_d = float((C @ np.asarray(al.f_b, dtype=float))[2])  # about −g
+    J = np.zeros((3, n))
+    J[0, 12:15] = C[1] / f_d
+    J[1, 12:15] = -C[0] / f_d
+    if not heading_given:
+        om_n, om_d = earth.OMEGA_IE * math.cos(lat), earth.OMEGA_IE * math.sin(lat)
+        for i0 in (9, i_instability) if i_instability >= 0 else (9,):
+            J[2, i0:i0 + 3] = -C[1] / om_n
+        J[2] -= om_d / om_n * J[0]
+    corr = J @ P @ J.T
+    told = np.diag(P)[6:9].copy()
+    noise = np.array([al.tilt_noise_rad, al.tilt_noise_rad, 0.0 if heading_given else al.heading_noise_rad])
+    if reprocessed:
+        noise = 3.0 * noise
+    rest = np.maximum(np.maximum(told - np.diag(corr), noise**2), floor_rad**2)
+    if heading_given:
+        rest[2] = told[2]
+    cross = J @ P
+    P[6:9, :] = cross
+    P[:, 6:9] = cross.T
+    P[6:9, 6:9] = corr + np.diag(rest)
+    return P
+
+
 def start_at_window(record, aids, model, cfg, info):
     """The record from its alignment window on: the attitude a window finds is the unit's there, and a vehicle may
     have turned before it (``--align auto`` or ``START:END`` later than the record's start).

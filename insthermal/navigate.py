@@ -328,12 +328,21 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
             from insthermal.alignment import initial_attitude_sigma
 
             sig = initial_attitude_sigma(al, ekf_cfg.att_sigma_rad, cfg.init_heading is not None)
-            info["alignment"]["initial_sigma_deg"] = [float(x) for x in np.degrees(sig)]
             ekf_cfg = dataclasses.replace(ekf_cfg, att_sigma_rad=tuple(float(x) for x in sig))
     s = NavState(float(llh0[0]), float(llh0[1]), float(llh0[2]), v0, euler_to_quat(rpy0), None, None).to_array()
     ekf = ResidualBiasEKF(ekf_cfg, engine=cfg.engine) if use_filter else None
     if ekf is not None and p0_extra is not None:
         ekf.kf.P[9:12, 9:12] += np.diag(p0_extra)  # the initial residual only (not the state's stationary σ)
+    if ekf is not None and cfg.init_rpy is None:
+        from insthermal.alignment import aligned_covariance
+
+        win = info["alignment"]["span_s"]
+        # ZUPTs, velocity fixes or NHC inside the window let the filter gyrocompass on the window's data once more
+        again = any(k in ("zupt", "velocity", "nhc") and np.any((a.t_s > win[0]) & (a.t_s <= win[1]))
+                    for k, (a, _, _) in ep.served.items())
+        ekf.kf.P = aligned_covariance(ekf.kf.P, al, float(llh0[0]), ekf.i_instability, cfg.init_heading is not None,
+                                      again)
+        info["alignment"]["initial_sigma_deg"] = [float(x) for x in np.degrees(np.sqrt(np.diag(ekf.kf.P)[6:9]))]
     if use_filter:
         info["ekf_config"] = ekf_cfg
         info["state_names"] = _STATE_NAMES[:15 + 3 * ekf.has_scale_factor] + (

@@ -205,14 +205,15 @@ def _world(scn, spec, tparams, seed):
 
 
 def _first_still_s(scn, spec, record):
-    """How long the record stands still from its start (whole seconds), found as a user's tool finds it: the
-    alignment window of ``ekf.initial_attitude = "aligned"``."""
+    """How long the record stands still from its start (whole seconds, at most navigate's default 300 s: a
+    chamber run is still for hours, and an alignment over a thermal ramp averages biases that move), found as a
+    user's tool finds it: the alignment window of ``ekf.initial_attitude = "aligned"``."""
     from insthermal.alignment import find_still_spans, static_thresholds
 
     spans = find_still_spans(record, None, *static_thresholds(spec.gyro_arw_dpsh, spec.accel_vrw_mpsph))
     if spans.shape[0] == 0 or spans[0, 0] > record.t0_s + 1e-9:
         raise ScenarioError(f"{scn.name}: ekf.initial_attitude = 'aligned' needs a trajectory that starts still")
-    return float(math.floor(spans[0, 1] - record.t0_s))
+    return float(min(math.floor(spans[0, 1] - record.t0_s), 300.0))
 
 
 def _field_recalibration(scn, spec, tparams, bench):

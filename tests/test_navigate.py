@@ -123,32 +123,51 @@ def test_coarse_alignment_closed_form(rpy_deg, lat_deg, seed):
     assert abs(psi[2] + eps_n[1] / om) < 0.5 * abs(eps_n[1]) / om + 3 * arw_noise
 
 
-def test_a_self_aligned_start_has_the_sigma_of_its_alignment():
-    """A short alignment is noise-limited: over 60 s a navigation-grade FOG's ARW gives 0.078° of heading against the
-    0.05° its turn-on bias does. Over 200 seeds of a static unit aligned by ``navigate`` itself, the initial
-    attitude error over its σ is χ²(1) per axis: the mean of (e/σ)² lies in the 95 % band of χ²(200)/200 (a σ of
-    the bias term alone gives about 3.3 on the heading)."""
+def _self_aligned_z(segments, dur, seeds=200):
+    """(e/σ) of the attitude (seeds, K, 3) of a static-start navigation-grade unit aligned by ``navigate`` itself
+    over its first 60 s, with ZUPTs throughout (the trajectory never translates)."""
     from insthermal.tuning import nav_config
 
     z = []
-    for seed in range(200):
-        traj = tj.static(70.0, 10, 40.0, rpy_deg=(2.0, -1.0, 30.0))
+    for seed in range(seeds):
+        traj = tj.manoeuvre(segments, dur, 10, 40.0, heading_deg=30)
         rec, truth = _record(traj, ImuErrorModel(get_preset("navigation"), seed=seed, noise=True, thermal=False))
         cfg = nav_config("navigation-fog", rec, init_llh=(float(traj.lat[0]), float(traj.lon[0]), float(traj.h[0])),
                          align_s=60.0)
         with warnings.catch_warnings():
-            # 70 s of ZUPTs: the NIS monitor's verdict on so short a run is not what this test is about
+            # a minute or two of ZUPTs: the NIS monitor's verdict on so short a run is not what these tests are about
             warnings.simplefilter("ignore", NavigationWarning)
             sol = navigate(rec, make_aiding(traj, truth, "zupt", 0.001, seed), None, cfg)
-        z.append(judge(sol, traj, truth).att_err[0] / np.sqrt(np.diag(sol.P_att[0])))
+        z.append(judge(sol, traj, truth).att_err / np.sqrt(np.diagonal(sol.P_att, axis1=1, axis2=2)))
+    return np.array(z), sol
+
+
+def test_a_self_aligned_start_has_the_sigma_of_its_alignment():
+    """A short alignment is noise-limited: over 60 s a navigation-grade FOG's ARW gives 0.078° of heading against the
+    0.056° its bias does. Over 200 seeds of a static unit aligned by ``navigate`` itself, after the filter has seen
+    the window's ZUPTs, the attitude error over its σ is χ²(1) per axis: the mean of (e/σ)² lies in the 95 % band
+    of χ²(200)/200 (told the bias term alone, the heading's was 3.3)."""
+    z, sol = _self_aligned_z((tj.Segment("hold", 70.0),), 70.0)
     lo, hi = chi2.ppf([0.025, 0.975], 200) / 200
-    mean_z2 = np.mean(np.square(z), axis=0)
+    mean_z2 = np.mean(np.square(z[:, -1]), axis=0)
     assert np.all((mean_z2 > lo) & (mean_z2 < hi)), mean_z2
-    # the heading σ is the quadrature sum of the bias term and the window's noise (ARW/√T over Ω cos L)
-    arw = get_preset("navigation").gyro_arw_dpsh * math.radians(1) / 60 / math.sqrt(60.0)
-    noise = arw / (earth.OMEGA_IE * math.cos(math.radians(40.0)))
-    bias = 0.01 * DPH_TO_RPS / (earth.OMEGA_IE * math.cos(math.radians(40.0)))
-    assert math.sqrt(sol.P_att[0, 2, 2]) == pytest.approx(math.hypot(bias, noise), rel=0.15)
+    # the heading σ is the quadrature sum of the bias term (turn-on and instability) and the window's noise
+    om = earth.OMEGA_IE * math.cos(math.radians(40.0))
+    noise = get_preset("navigation").gyro_arw_dpsh * math.radians(1) / 60 / math.sqrt(60.0) / om
+    bias = math.hypot(0.01, 0.005) * DPH_TO_RPS / om
+    assert math.sqrt(sol.P_att[-1, 2, 2]) == pytest.approx(math.hypot(bias, noise), rel=0.15)
+
+
+def test_a_self_aligned_start_stays_honest_through_a_turn():
+    """The levelling makes the tilt the accelerometer bias itself (ψ_N = −(C b)_E/g, ψ_E = (C b)_N/g) and the
+    gyrocompass makes the heading the east gyro bias over Ω cos L: the initial covariance says so. A 90° turn in
+    place then separates tilt from bias; over 200 seeds the mean (e/σ)² of every axis 40 s after the turn lies in
+    the χ²(200)/200 band (held independent, the tilts' had been 1.8–2.2 and the heading's 1.6)."""
+    segs = (tj.Segment("hold", 60.0), tj.Segment("rotate", 20.0, 90.0, axis="yaw"), tj.Segment("hold", 40.0))
+    z, _ = _self_aligned_z(segs, 120.0)
+    lo, hi = chi2.ppf([0.025, 0.975], 200) / 200
+    mean_z2 = np.mean(np.square(z[:, -1]), axis=0)
+    assert np.all((mean_z2 > lo) & (mean_z2 < hi)), mean_z2
 
 
 def test_alignment_refuses_a_moving_unit():
