@@ -212,7 +212,7 @@ _ALLOWED = {
     ("calibration", "profile"): "one of " + ", ".join(repr(p) for p in PROFILES),
     ("calibration", "ambient_c"): "−60…90 °C", ("calibration", "reference"): "'earth-rate' or 'mean'",
     ("ekf", "bias_tau_s"): "a positive number of seconds, or inf",
-    ("ekf", "tuning"): "'scenario' or 'specification'",
+    ("ekf", "tuning"): "'scenario' or 'specification'", ("ekf", "initial_attitude"): "'given' or 'aligned'",
     **{("imu", k): (f"three numbers of magnitude ≤ {t:g}" if k in ("gyro_bias_dph", "accel_bias_ug",
                                                                    "gyro_sf_fixed_ppm") else
                     (f"magnitude ≤ {t:g} " if IMU_KEYS[k][1] or k == "thermal_ref_c" else

@@ -99,6 +99,8 @@ def test_closed_form_vertical_gyro_drift_through_scenario_api():
     (lambda c: c["compensation"].update(variants=["none", "kalman"]), r"compensation\.variants"),
     (lambda c: c["aiding"].update(kind="none"), r"need a filter but aiding\.kind = 'none'"),
     (lambda c: c["imu"].update(gyro_bias_dph=[1, 2]), r"imu\.gyro_bias_dph"),
+    (lambda c: c.update(ekf={"initial_attitude": "truth"}),
+     r"ekf\.initial_attitude = 'truth' is not a possible value; expected 'given' or 'aligned'"),
     # a knob of the simulator's own rules is not silently ignored by the user's path (the default)
     (lambda c: c.update(ekf={"bias_tau_s": 1e7}), r"ekf\.bias_tau_s set the simulator's own rules and apply to "
                                                    r"ekf\.tuning = 'scenario' only"),
