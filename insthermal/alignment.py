@@ -328,7 +328,8 @@ def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reproc
     i_instability : int
         First of the gyro instability states, or −1.
     heading_given : bool
-        The heading was given, not gyrocompassed: it keeps its own, independent σ.
+        The heading was given, not gyrocompassed: it keeps its own, independent σ (as it does within 11.5° of a
+        pole, where the gyrocompass has no horizontal earth rate to find north by).
     reprocessed : bool
         The filter will see the window's data again through its aiding (ZUPTs, velocity fixes or NHC in it): the
         window's noise part is then told three times wider, so that the filter, which gyrocompasses on the same
@@ -348,8 +349,11 @@ def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reproc
     J = np.zeros((3, n))
     J[0, 12:15] = C[1] / f_d
     J[1, 12:15] = -C[0] / f_d
+    om_n, om_d = earth.OMEGA_IE * math.cos(lat), earth.OMEGA_IE * math.sin(lat)
+    # near a pole the horizontal earth rate vanishes and the gyrocompass's relation with it: the heading keeps the σ
+    # it is told there (coarse_alignment warns that gyrocompassing is unreliable below 0.2 Ω_ie)
+    heading_given = heading_given or om_n < 0.2 * earth.OMEGA_IE
     if not heading_given:
-        om_n, om_d = earth.OMEGA_IE * math.cos(lat), earth.OMEGA_IE * math.sin(lat)
         for i0 in (9, i_instability) if i_instability >= 0 else (9,):
             J[2, i0:i0 + 3] = -C[1] / om_n
         J[2] -= om_d / om_n * J[0]
