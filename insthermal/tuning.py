@@ -149,8 +149,11 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     why["accel_bias_sigma"] = "spec accel.turn_on_bias_ug"
     v["accel_bias_instability"] = spec.accel_bias_instability_ug
     v["accel_bias_tau_s"] = spec.accel_bias_instability_tau_s
-    v["gyro_sf_sigma"] = max(3 * spec.gyro_scale_factor_ppm, 1.0)
-    v["gyro_misalignment_sigma"] = max(3 * spec.gyro_misalignment_urad, 1.0)
+    # the datasheet's figures are the 1σ priors of the scale-factor and misalignment states (they had been 3×: on
+    # 200 seeds of a world whose constants are drawn at the datasheet's σ, that left the attitude pessimistic, ANEES
+    # 2.56 against 2.90 at 1×)
+    v["gyro_sf_sigma"] = max(spec.gyro_scale_factor_ppm, 1.0)
+    v["gyro_misalignment_sigma"] = max(spec.gyro_misalignment_urad, 1.0)
     sfm = ((0.0 if scale_factor_states else spec.gyro_scale_factor_ppm)
            + (0.0 if misalignment_states else spec.gyro_misalignment_urad)) * math.sqrt(2)
     if sfm > 0:

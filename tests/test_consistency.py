@@ -156,7 +156,8 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     sig_z = best.solution.sigma[late, 11].mean() / DPH_TO_RPS
     assert sig_z > 5 * 0.005 and err[2] < sig_z, (err, sig_z)
     # the states it carries for that: the yaw turns observe the two misalignments that couple the z rate into
-    # x and y (σ below half the prior, the error inside 3σ); the other four stay at their prior
+    # x and y (σ down by a fifth or more from the prior, the datasheet's 20 µrad, and the error inside 3σ); the
+    # other four stay within 1 % of their prior
     from sim.imu import ImuErrorModel
     from sim.scenario import imu_spec
 
@@ -169,8 +170,8 @@ def test_land_vehicle_gnss_ranking_and_where_it_stops_the_filter_says_why():
     true = np.array([M[0, 1], M[0, 2], M[1, 0], M[1, 2], M[2, 0], M[2, 1]])
     sig, prior = sol.sigma[-1, j:j + 6], sol.sigma[0, j:j + 6]
     for k in (1, 3):  # m_xz, m_yz
-        assert sig[k] < 0.5 * prior[k] and abs(sol.gyro_misalignment[-1, k] - true[k]) < 3 * sig[k], (k, sig, true)
-    assert np.all(sig[[0, 2, 4, 5]] > 0.9 * prior[[0, 2, 4, 5]])
+        assert sig[k] < 0.8 * prior[k] and abs(sol.gyro_misalignment[-1, k] - true[k]) < 3 * sig[k], (k, sig, true)
+    assert np.all(sig[[0, 2, 4, 5]] > 0.99 * prior[[0, 2, 4, 5]])
 
 
 def test_land_vehicle_nhc_odometer_ranking_and_the_heading_it_cannot_see():
