@@ -42,11 +42,10 @@ CASES = {
 
 def measure(case, tuning, runs, first_seed=100, extra=()):
     name, variant, dur, rate, cal, over = CASES[case]
-    over = tuple(over) + tuple(extra)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + (f"ekf.tuning={tuning}",), runs=runs,
-                          first_seed=first_seed)
+        r = nees_campaign(name, variant, dur, rate, cal, over=tuple(over) + tuple(extra) + (f"ekf.tuning={tuning}",),
+                          runs=runs, first_seed=first_seed)
     lo, hi = chi2.ppf([0.025, 0.975], 3 * runs) / runs
     out = {}
     for k in ("attitude", "gyro_bias"):

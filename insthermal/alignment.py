@@ -169,6 +169,40 @@ def find_still_window(record, thermal_bias=None, max_rate_dev_dps=0.1, max_accel
     return float(sp[i, 0]), float(sp[i, 1])
 
 
+def window_rows(record, align_s=300.0, window_s=None):
+    """The alignment window's rows ``i0:i1`` of a record, the time its first interval starts and its description
+    (for messages): the first ``align_s`` seconds, or the span ``window_s`` = (start, end] in time stamps.
+
+    Returns
+    -------
+    i0, i1 : int
+    t_start_s : float
+    what : str
+
+    Raises
+    ------
+    ValueError
+        If ``align_s`` is not positive, or ``window_s`` is not an interval inside the record.
+    """
+    t = record.t_s
+    if window_s is None:
+        if not is_positive_number(align_s):
+            raise ValueError(f"`align_s` must be positive, got {align_s!r}")
+        # a sample stamped at align_s belongs to the window to the rounding of written time stamps (a CSV's
+        # 59.99999999999999 and 60.000000000000014 are both the 60 s sample)
+        i1 = int(np.searchsorted(t - record.t0_s, align_s + _STAMP_TOL_S, side="right"))
+        return 0, i1, record.t0_s, f"first {align_s:g} s, `align_s` (--align-s)"
+    a, b = (float(x) for x in window_s)
+    if not (np.isfinite(a) and np.isfinite(b) and b > a):
+        raise ValueError(f"`window_s` must be (start, end) with end > start, got {window_s!r}")
+    if a < record.t0_s - 1e-9 or b > t[-1] + 1e-9:
+        raise ValueError(f"{record.name}: the alignment window {a:g}–{b:g} s is outside the record "
+                         f"({record.t0_s:g}–{float(t[-1]):g} s)")
+    i0 = int(np.searchsorted(t, a, side="right"))
+    i1 = int(np.searchsorted(t, b, side="right"))
+    return i0, i1, record.t0_s if i0 == 0 else float(t[i0 - 1]), f"{a:g}–{b:g} s, `window_s` (--align)"
+
+
 def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_rate_dev_dps=0.1,
                      max_accel_dev_mps2=0.1, window_s=None, heading=None):
     """Static coarse alignment over the first ``align_s`` seconds of a navigation record (or ``window_s``).
@@ -204,25 +238,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
         motion), or the specific force is not about 1 g.
     """
     t = record.t_s
-    if window_s is None:
-        if not is_positive_number(align_s):
-            raise ValueError(f"`align_s` must be positive, got {align_s!r}")
-        i0, t_start = 0, record.t0_s
-        # a sample stamped at align_s belongs to the window to the rounding of written time stamps (a CSV's
-        # 59.99999999999999 and 60.000000000000014 are both the 60 s sample)
-        i1 = int(np.searchsorted(t - record.t0_s, align_s + _STAMP_TOL_S, side="right"))
-        what = f"first {align_s:g} s, `align_s` (--align-s)"
-    else:
-        a, b = (float(x) for x in window_s)
-        if not (np.isfinite(a) and np.isfinite(b) and b > a):
-            raise ValueError(f"`window_s` must be (start, end) with end > start, got {window_s!r}")
-        if a < record.t0_s - 1e-9 or b > t[-1] + 1e-9:
-            raise ValueError(f"{record.name}: the alignment window {a:g}–{b:g} s is outside the record "
-                             f"({record.t0_s:g}–{float(t[-1]):g} s)")
-        i0 = int(np.searchsorted(t, a, side="right"))
-        i1 = int(np.searchsorted(t, b, side="right"))
-        t_start = record.t0_s if i0 == 0 else float(t[i0 - 1])
-        what = f"{a:g}–{b:g} s, `window_s` (--align)"
+    i0, i1, t_start, what = window_rows(record, align_s, window_s)
     n = i1 - i0
     if n < 10:
         raise ValueError(f"{record.name}: the alignment window ({what}) holds {n} IMU samples; at least 10 are "

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from insthermal import alignment
 from insthermal.aiding import BodyVelocity, Measurement, PositionFixes, VelocityFixes, Zupt
 from insthermal.diagnostics import (  # noqa: F401  (re-exported)
     SMALL_ANGLE_SIGMA,
@@ -111,21 +112,18 @@ def _align(record, model, rate, llh0, cfg, info):
     """Static coarse alignment on the configured window (the first ``align_s``, or a span — ``'auto'`` is resolved
     to one before, by :func:`insthermal.alignment.start_at_window`), the thermal prediction removed first;
     ``init_heading`` replaces gyrocompassing."""
-    from insthermal.alignment import coarse_alignment
-
-    n, t_s, t0 = len(record), record.t_s, record.t0_s
+    n, t_s = len(record), record.t_s
     win = cfg.align_window_s
     thr = (cfg.align_max_rate_dps, cfg.align_max_accel_mps2)
     f_align = None
     if model is not None:
-        # the prediction over the window's rows only
-        end = float(win[1]) if win is not None else t0 + cfg.align_s + 1e-9  # (alignment._STAMP_TOL_S)
-        na = int(np.searchsorted(t_s, end, side="right"))
+        # the prediction over the window's rows only (the rows coarse_alignment takes)
+        na = alignment.window_rows(record, cfg.align_s, win)[1]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
             f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na])
         f_align = np.vstack([f_align, np.zeros((n - na, 3))])
-    al = coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align, *thr, window_s=win,
+    al = alignment.coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align, *thr, window_s=win,
                           heading=cfg.init_heading)
     info["alignment"] = {"rpy_deg": [float(x) for x in np.degrees(al.rpy)], "span_s": list(al.span_s),
                          "heading": "given" if cfg.init_heading is not None else "gyrocompassing",
@@ -172,9 +170,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
     info = {"name": record.name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": record.t0_s,
             "nis_window": cfg.nis_window, "nav_config": cfg}
-    from insthermal.alignment import start_at_window
-
-    record, cfg = start_at_window(record, aids, model, cfg, info)
+    record, cfg = alignment.start_at_window(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
     if use_filter:
@@ -320,28 +316,25 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
         if np.isfinite(dist) and dist > 0:  # (a model with every axis switched off has no range: nan)
             p0_extra = (th.tc_gx * dist) ** 2
             info["initial_extrapolation_c"] = dist
+    al = None
     if cfg.init_rpy is not None:
         rpy0 = np.asarray(cfg.init_rpy, dtype=float)
     else:
         rpy0, al = _align(record, model, th.rate, llh0, cfg, info)
         if use_filter:
-            from insthermal.alignment import initial_attitude_sigma
-
-            sig = initial_attitude_sigma(al, ekf_cfg.att_sigma_rad, cfg.init_heading is not None)
+            sig = alignment.initial_attitude_sigma(al, ekf_cfg.att_sigma_rad, cfg.init_heading is not None)
             ekf_cfg = dataclasses.replace(ekf_cfg, att_sigma_rad=tuple(float(x) for x in sig))
     s = NavState(float(llh0[0]), float(llh0[1]), float(llh0[2]), v0, euler_to_quat(rpy0), None, None).to_array()
     ekf = ResidualBiasEKF(ekf_cfg, engine=cfg.engine) if use_filter else None
     if ekf is not None and p0_extra is not None:
         ekf.kf.P[9:12, 9:12] += np.diag(p0_extra)  # the initial residual only (not the state's stationary σ)
-    if ekf is not None and cfg.init_rpy is None:
-        from insthermal.alignment import aligned_covariance
-
-        win = info["alignment"]["span_s"]
+    if ekf is not None and al is not None:
+        win = al.span_s
         # ZUPTs, velocity fixes or NHC inside the window let the filter gyrocompass on the window's data once more
         again = any(k in ("zupt", "velocity", "nhc") and np.any((a.t_s > win[0]) & (a.t_s <= win[1]))
                     for k, (a, _, _) in ep.served.items())
-        ekf.kf.P = aligned_covariance(ekf.kf.P, al, float(llh0[0]), ekf.i_instability, cfg.init_heading is not None,
-                                      again)
+        ekf.kf.P = alignment.aligned_covariance(ekf.kf.P, al, float(llh0[0]), ekf.i_instability,
+                                                cfg.init_heading is not None, again)
         info["alignment"]["initial_sigma_deg"] = [float(x) for x in np.degrees(np.sqrt(np.diag(ekf.kf.P)[6:9]))]
     if use_filter:
         info["ekf_config"] = ekf_cfg
