@@ -413,7 +413,7 @@ def start_at_window(record, aids, model, cfg, info):
             rate = (temperature_rate(record.t_s, record.temp_c) if getattr(model, "uses_rate", False) else None)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ExtrapolationWarning)
-                f = model.predict(record.temp_c, record.t_s, rate)
+                f = model.predict(record.temp_c, record.t_s, rate, lagged=True)  # navigate lagged the record
         win = find_still_window(record, f, cfg.align_max_rate_dps, cfg.align_max_accel_mps2,
                                 moving_s=moving_times(aids))
         cfg = dataclasses.replace(cfg, align_window_s=win)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import warnings
 
@@ -92,6 +93,9 @@ def build_parser():
     f.add_argument("--average-s", type=float, default=1.0, help="block averaging before the fit, s")
     f.add_argument("--robust", choices=("none", "huber"), default="none", help="robust (IRLS) loss")
     f.add_argument("--median-window", type=int, default=0, help="odd median pre-filter length (0 = off)")
+    f.add_argument("--temp-lag-s", default="0", metavar="S|auto",
+                   help="the networks take the temperature through a first-order lag of S seconds (the coil behind "
+                        "its sensor); auto: the lag the held-out residual favours (0 = the reading itself, the paper)")
     f.add_argument("--earth-rate", default=None, metavar="LAT[,ROLL,PITCH,YAW]",
                    help="the bench's latitude and the unit's attitude on it, deg: the target is the bias against the "
                         "earth rate it senses (the model then carries the turn-on level); default: the drift about "
@@ -204,6 +208,8 @@ def _cmd_fit(a):
                  if getattr(a, n) != default]
         if a.earth_rate is not None:
             fixed.append("--earth-rate")
+        if a.temp_lag_s != "0":
+            fixed.append("--temp-lag-s")
         if fixed:
             raise ValueError(f"{', '.join(fixed)} cannot be combined with --select auto, which chooses the family "
                              "per axis")
@@ -227,21 +233,34 @@ def _cmd_fit(a):
             print(line)
         print(f"wrote {a.output}")
         return 0
+    auto_lag = a.temp_lag_s.strip().lower() == "auto"
     m = ThermalBiasModel(method=a.method, n_centers=a.centers, width=a.width, rho=a.rho,
                          max_centers=a.max_centers, inputs=a.inputs, affine=a.affine,
                          average_s=a.average_s, extrapolation=a.extrapolation,
-                         robust=robust, median_window=a.median_window)
+                         robust=robust, median_window=a.median_window,
+                         temp_lag_s=0.0 if auto_lag else _lag_s(a.temp_lag_s))
+    m._check_params()
     if a.plot:
         from insthermal.outdir import check_output_dir
 
         check_output_dir(a.plot, a.records)
-    m.fit(recs, reference_rate=_earth_rate(a.earth_rate))
+    if auto_lag:
+        from insthermal.residual import choose_temp_lag
+
+        m = choose_temp_lag(m, recs, reference_rate=_earth_rate(a.earth_rate))
+        tl = m.provenance_["temp_lag"]
+        print("temperature lag (held-out misfit relative to none, mean over the axes): "
+              + ", ".join(f"{g:g} s {s:.3f}" for g, s in zip(tl["lags_s"], tl["score"], strict=True))
+              + f"; chosen {tl['chosen_s']:g} s")
+    else:
+        m.fit(recs, reference_rate=_earth_rate(a.earth_rate))
     m.save(a.output)
     if a.plot:
         _fit_plots(m, recs, a.plot)
     ncent = [n.centers_.shape[0] for n in m.nets_]
     print(f"fitted {len(recs)} record(s), {m.provenance_['averaged_samples']} averaged samples; "
-          f"temperature range {m.x_lo_[0]:.2f}–{m.x_hi_[0]:.2f} °C")
+          f"temperature range {m.x_lo_[0]:.2f}–{m.x_hi_[0]:.2f} °C"
+          + (f" (the reading through a {m.temp_lag_s:g} s lag)" if m.temp_lag_s else ""))
     for i, ax in enumerate("xyz"):
         extra = f", {m.downweighted_[i]} down-weighted" if m.robust else ""
         print(f"  {ax}: {ncent[i]} centres, train NMSE {m.train_nmse_[i]:.2e}{extra}")
@@ -249,6 +268,17 @@ def _cmd_fit(a):
         print(line)
     print(f"wrote {a.output}")
     return 0
+
+
+def _lag_s(text):
+    """``--temp-lag-s S`` → seconds (≥ 0), with an error naming the flag."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"--temp-lag-s must be a number of seconds ≥ 0 or 'auto', got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"--temp-lag-s must be a number of seconds ≥ 0 or 'auto', got {text!r}")
+    return v
 
 
 def _earth_rate(text):
@@ -275,7 +305,7 @@ def _fit_plots(m, recs, outdir):
         names = ", ".join(r.name for r in recs)
         plots.bias_temperature_map(m, recs, d / "bias_temperature.png",
                                    title=f"bias against temperature — fitted on {names}")
-        T = np.concatenate([r.temp_c for r in recs])
+        T = np.concatenate([m.input_temperature(r.t_s, r.temp_c) for r in recs])  # the axis of the range
         res = np.vstack([_level_free(r.gyro - _predict(m, r, quiet=True)[0]) for r in recs])
         plots.residual_vs_temperature(T, res / gyro_unit_factor("deg/h"), d / "residual_temperature.png",
                                       calibrated=(float(m.x_lo_[0]), float(m.x_hi_[0])))
@@ -372,6 +402,8 @@ def evaluate_record(m, r, window_s=60.0):
         "samples": len(r),
         "temperature_c": [float(r.temp_c.min()), float(r.temp_c.max())],
         "calibrated_range_c": [float(m.x_lo_[0]), float(m.x_hi_[0])],
+        # the range is of the model's input temperature: the reading through this lag (0: the reading)
+        "temp_lag_s": float(getattr(m, "temp_lag_s", 0.0)),
         "extrapolated_samples": int(flags.sum()),
         "extrapolated_fraction": float(flags.mean()),
         "axes": axes,
@@ -452,7 +484,8 @@ def _evaluate_plots(m, r, outdir, window_s):
         w2 = window_average(r.t_s, (r.gyro - bias) / k, 1.0)
         if w1.shape[0] >= 20:
             plots.allan_before_after(w1, w2, 1.0, d / "allan.png")
-        plots.residual_vs_temperature(r.temp_c, _level_free(r.gyro - bias) / k, d / "residual_temperature.png",
+        plots.residual_vs_temperature(m.input_temperature(r.t_s, r.temp_c), _level_free(r.gyro - bias) / k,
+                                      d / "residual_temperature.png",
                                       calibrated=(float(m.x_lo_[0]), float(m.x_hi_[0])))
     print(f"wrote {outdir}/bias_temperature.png, drift.png, allan.png, residual_temperature.png", file=sys.stderr)
 

@@ -23,7 +23,7 @@ import warnings
 import numpy as np
 
 from insthermal.rbf import RBFNetwork
-from insthermal.records import ThermalRecord, block_average, temperature_rate
+from insthermal.records import ThermalRecord, block_average, lagged_temperature, temperature_rate
 from insthermal.residual import _check_residual, check_calibration_data
 from insthermal.screening import check_known_keys, is_positive_number, real_array
 from insthermal.units import gyro_unit_factor
@@ -131,7 +131,7 @@ class ThermalBiasModel:
 
     def __init__(self, method="uniform", n_centers=4, width=None, rho=0.01, max_centers=30,
                  inputs="temperature", affine=False, average_s=1.0, rate_window_s=120.0,
-                 extrapolation="clamp", robust=None, median_window=0):
+                 extrapolation="clamp", robust=None, median_window=0, temp_lag_s=0.0):
         self.method = method
         self.n_centers = n_centers
         self.width = width
@@ -144,12 +144,13 @@ class ThermalBiasModel:
         self.extrapolation = extrapolation
         self.robust = robust
         self.median_window = median_window
+        self.temp_lag_s = temp_lag_s
 
     # ------------------------------------------------------------------ params
     def get_params(self):
         """Constructor parameters as a dict."""
         keys = ("method", "n_centers", "width", "rho", "max_centers", "inputs", "affine", "average_s",
-                "rate_window_s", "extrapolation", "robust", "median_window")
+                "rate_window_s", "extrapolation", "robust", "median_window", "temp_lag_s")
         return {k: getattr(self, k) for k in keys}
 
     def _check_params(self):
@@ -166,6 +167,9 @@ class ThermalBiasModel:
             # a rate model's predictions depend on it: true, text or 0 (a model file's edit) would change them
             raise ValueError(f"`rate_window_s` must be a number of seconds in (0, 1e6], got {self.rate_window_s!r}")
         self._new_net()._check_params()  # the network's parameters, as its own fit checks them
+        lag = self.temp_lag_s
+        if not (isinstance(lag, int | float) and not isinstance(lag, bool) and math.isfinite(lag) and 0 <= lag <= 1e5):
+            raise ValueError(f"`temp_lag_s` (--temp-lag-s) must be a number of seconds in [0, 1e5], got {lag!r}")
         mw = self.median_window
         if not (isinstance(mw, int | float) and not isinstance(mw, bool) and math.isfinite(mw)) \
                 or int(mw) != mw or mw < 0 or (
@@ -178,22 +182,38 @@ class ThermalBiasModel:
         return self.inputs == "temperature+rate"
 
     # ---------------------------------------------------------------- features
-    def features(self, temp_c, t_s=None, temp_rate_cps=None):
+    def input_temperature(self, t_s, temp_c):
+        """The temperature the networks take, shape (N,) °C: the reading through the model's lag
+        (:func:`insthermal.records.lagged_temperature`, ``temp_lag_s``; the reading itself without one)."""
+        if not self.temp_lag_s:
+            return real_array(temp_c, "temp_c")
+        if t_s is None:
+            raise ValueError(f"this model lags its temperature input by {self.temp_lag_s:g} s: pass `t_s`")
+        return lagged_temperature(t_s, temp_c, self.temp_lag_s)
+
+    def features(self, temp_c, t_s=None, temp_rate_cps=None, lagged=False):
         """Raw (un-normalised) inputs, shape (N, d): temperature °C and, if used, dT/dt °C/s.
 
         Parameters
         ----------
         temp_c : array_like, shape (N,)
         t_s : array_like, shape (N,), optional
-            Needed to compute the rate when ``temp_rate_cps`` is not given.
+            Needed to compute the rate when ``temp_rate_cps`` is not given, and the lag of a model with one.
         temp_rate_cps : array_like, shape (N,), optional
-            Temperature rate, °C/s.
+            Rate of the input temperature, °C/s.
+        lagged : bool
+            ``temp_c`` is already the input temperature (:meth:`input_temperature` of a whole record, so that
+            pieces of it are not lagged each from their own start).
         """
         T = real_array(temp_c, "temp_c")
         if T.ndim != 1:
             raise ValueError(f"`temp_c` must have shape (N,), got {T.shape}")
         if not np.all(np.isfinite(T)):
             raise ValueError(f"`temp_c` contains {int((~np.isfinite(T)).sum())} non-finite values")
+        if self.temp_lag_s and not lagged:
+            if t_s is not None and np.shape(t_s) != T.shape:
+                raise ValueError(f"`t_s` must have shape {T.shape}, got {np.shape(t_s)}")
+            T = self.input_temperature(t_s, T)
         if not self.uses_rate:
             return T[:, None]
         if temp_rate_cps is None:
@@ -213,14 +233,15 @@ class ThermalBiasModel:
 
     def training_data(self, record):
         """Averaged inputs and gyro of one record: (features (K, d), gyro (K, 3) rad/s, t_s (K,))."""
-        t, T, g = block_average(record.t_s, record.temp_c, record.gyro, self.average_s)
+        T_in = self.input_temperature(record.t_s, record.temp_c)
+        t, T, g = block_average(record.t_s, T_in, record.gyro, self.average_s)
         if self.median_window:
             from scipy.ndimage import median_filter
 
             g = median_filter(g, size=(int(self.median_window), 1), mode="nearest")
         # the rate is taken from the full-rate temperature, then averaged like the gyro
         if self.uses_rate:
-            r_full = temperature_rate(record.t_s, record.temp_c, self.rate_window_s)
+            r_full = temperature_rate(record.t_s, T_in, self.rate_window_s)
             _, r, _ = block_average(record.t_s, r_full, record.gyro, self.average_s)
             X = np.column_stack([T, r])
         else:
@@ -289,9 +310,10 @@ class ThermalBiasModel:
         if sample_weight is None and self._cv:
             check_calibration_data(records, X, need + 1 + int(bool(self.affine)), self.average_s)
         lo, hi = X.min(axis=0), X.max(axis=0)
-        # the calibrated temperature range is what the sensor showed, not only its 1 s averages
-        lo[0] = min(lo[0], min(float(r.temp_c.min()) for r in records))
-        hi[0] = max(hi[0], max(float(r.temp_c.max()) for r in records))
+        # the calibrated temperature range is what the sensor showed (through the lag), not only its 1 s averages
+        T_in = [self.input_temperature(r.t_s, r.temp_c) for r in records]
+        lo[0] = min(lo[0], min(float(T.min()) for T in T_in))
+        hi[0] = max(hi[0], max(float(T.max()) for T in T_in))
         if hi[0] - lo[0] < 1e-3:
             raise ValueError(
                 f"temperature is constant ({lo[0]:.3f} °C) over the training data: nothing to fit"
@@ -370,16 +392,17 @@ class ThermalBiasModel:
         return np.clip(Xn, -1.0, 1.0) if clamp else Xn
 
     # ----------------------------------------------------------------- predict
-    def extrapolated(self, temp_c, t_s=None, temp_rate_cps=None):
+    def extrapolated(self, temp_c, t_s=None, temp_rate_cps=None, lagged=False):
         """Boolean flags (N,): inputs outside the calibrated range."""
         self._check_fitted()
-        return self._out_of_range(self.features(temp_c, t_s, temp_rate_cps))
+        return self._out_of_range(self.features(temp_c, t_s, temp_rate_cps, lagged))
 
     def _out_of_range(self, X):
         tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))
         return np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=1)
 
-    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s"):
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s",
+                lagged=False):
         """Predicted thermal gyro bias, in ``gyro_unit`` (rad/s by default).
 
         Parameters
@@ -387,13 +410,15 @@ class ThermalBiasModel:
         temp_c : array_like, shape (N,)
             Temperature, °C.
         t_s : array_like, shape (N,), optional
-            Time, s (for the rate input).
+            Time, s (for the rate input, and for the lag of a model with ``temp_lag_s``).
         temp_rate_cps : array_like, shape (N,), optional
-            Temperature rate, °C/s (instead of ``t_s``).
+            Rate of the input temperature, °C/s (instead of ``t_s``).
         return_extrapolated : bool
             Also return the (N,) flags of samples outside the calibrated range.
         gyro_unit : str
             Unit of the returned bias: rad/s (default), deg/h, deg/s, mdeg/s, mrad/s.
+        lagged : bool
+            ``temp_c`` is already the model's input temperature (see :meth:`features`).
 
         Returns
         -------
@@ -407,7 +432,7 @@ class ThermalBiasModel:
             If any input is outside the calibrated range.
         """
         self._check_fitted()
-        X = self.features(temp_c, t_s, temp_rate_cps)
+        X = self.features(temp_c, t_s, temp_rate_cps, lagged)
         flags = self._out_of_range(X)
         if flags.any():
             tol = 1e-9 * np.maximum(1.0, np.abs(self.x_hi_))

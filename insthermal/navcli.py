@@ -174,7 +174,7 @@ def _check_model_against_spec(model, spec, model_path, imu):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         rate = np.zeros_like(T) if getattr(model, "uses_rate", False) else None
-        f = np.abs(model.predict(T, temp_rate_cps=rate, gyro_unit="deg/h"))
+        f = np.abs(model.predict(T, temp_rate_cps=rate, gyro_unit="deg/h", lagged=True))
     bound = 10.0 * (spec.gyro_turn_on_bias_dph + spec.gyro_bias_instability_dph
                     + spec.gyro_bias_temp_coeff_dph_per_c * max(float(hi[0] - lo[0]), 1.0))
     bound = min(bound, spec.gyro_range_dps * 3600.0)
@@ -298,7 +298,8 @@ def _navigate_inputs(a):
         # what would refuse the recalibration after the run is refused before it
         from insthermal.recalibrate import check_field_run
 
-        check_field_run(model, rec.temp_c, name=str(a.record))
+        T = rec.temp_c if rec.temp_c is None else model.input_temperature(rec.t_s, rec.temp_c)
+        check_field_run(model, T, name=str(a.record))
     return inputs, spec, model, rec
 
 

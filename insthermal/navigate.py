@@ -121,7 +121,7 @@ def _align(record, model, rate, llh0, cfg, info):
         na = alignment.window_rows(record, cfg.align_s, win)[1]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ExtrapolationWarning)
-            f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na])
+            f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na], lagged=True)
         f_align = np.vstack([f_align, np.zeros((n - na, 3))])
     al = alignment.coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align, *thr, window_s=win,
                           heading=cfg.init_heading)
@@ -170,6 +170,10 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     hold = cfg.vertical == "hold" or (cfg.vertical == "auto" and not use_filter)
     info = {"name": record.name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": record.t0_s,
             "nis_window": cfg.nis_window, "nav_config": cfg}
+    if model is not None and getattr(model, "temp_lag_s", 0):
+        # the model's input temperature (its lag) for the whole record at once, before anything is cut from it:
+        # every prediction, rate and range check below takes it (``lagged=True``)
+        record = dataclasses.replace(record, temp_c=model.input_temperature(record.t_s, record.temp_c))
     record, cfg = alignment.start_at_window(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)
     ep = _epochs(record, aids, cfg, use_filter)
@@ -239,7 +243,8 @@ def _thermal_input(record, model, cfg, info):
     # d²T/dt² from the smoothed rate, smoothed again over the same window (it is a second derivative)
     accel_T = temperature_rate(t_s, rate) if kr_g is not None else None
     if model is not None:
-        info["thermal_model"] = {"inputs": getattr(model, "inputs", "temperature")}
+        info["thermal_model"] = {"inputs": getattr(model, "inputs", "temperature"),
+                                 "temp_lag_s": getattr(model, "temp_lag_s", 0.0)}
     return _Thermal(rate, tc_g, tc_a, kr_g, tc_gx, tau_x, tau_rot, accel_T)
 
 
@@ -431,8 +436,8 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
         if model is not None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ExtrapolationWarning)
-                f_rows, fl = model.predict(record.temp_c[r0:r1], t_s[r0:r1],
-                                           None if th.rate is None else th.rate[r0:r1], return_extrapolated=True)
+                f_rows, fl = model.predict(record.temp_c[r0:r1], t_s[r0:r1], None if th.rate is None else
+                                           th.rate[r0:r1], return_extrapolated=True, lagged=True)
             st.n_extrap += int(fl.sum())
             dth -= f_rows * dk
         if ekf is None:

@@ -231,7 +231,10 @@ def _thermal_samples(model, record, average_s=None):
     from insthermal.units import DPH_TO_RPS
 
     avg = model.average_s if average_s is None else average_s
-    t, T, g = block_average(record.t_s, record.temp_c, record.gyro, avg)
+    # the model's input temperature (through its lag, where it has one): the axis its curve is drawn against
+    T_in = model.input_temperature(record.t_s, record.temp_c) if hasattr(model, "input_temperature") \
+        else record.temp_c
+    t, T, g = block_average(record.t_s, T_in, record.gyro, avg)
     rate = temperature_rate(t, T)
     return t, T, rate, g / DPH_TO_RPS
 
@@ -273,17 +276,17 @@ def bias_temperature_map(model, records, path=None, title=None, test=None, compa
     with _w.catch_warnings():
         _w.simplefilter("ignore", ExtrapolationWarning)
         uses_rate = getattr(model, "uses_rate", False)
-        curve = model.predict(grid, temp_rate_cps=np.zeros_like(grid)) if uses_rate else model.predict(grid)
+        curve = model.predict(grid, temp_rate_cps=np.zeros_like(grid) if uses_rate else None, lagged=True)
         curve = curve / DPH_TO_RPS
         samples = []
         for r in recs:
             t, T, rate, g = _thermal_samples(model, r, avg)
-            pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
+            pred = model.predict(T, temp_rate_cps=rate if uses_rate else None, lagged=True) / DPH_TO_RPS
             # each run's level is its own (turn-on bias): align the samples to the curve on that run
             samples.append((T, rate, g - (g - pred).mean(axis=0)))
         other = None
         if compare is not None:
-            pc = compare.predict(grid, temp_rate_cps=np.zeros_like(grid)) if uses_rate else compare.predict(grid)
+            pc = compare.predict(grid, temp_rate_cps=np.zeros_like(grid) if uses_rate else None, lagged=True)
             pc = pc / DPH_TO_RPS
             # the same level as the main curve over the samples' range (each model carries its own level)
             Ts = np.concatenate([x[0] for x in samples])
@@ -291,7 +294,7 @@ def bias_temperature_map(model, records, path=None, title=None, test=None, compa
             other = pc - (pc[m] - curve[m]).mean(axis=0) if m.any() else pc
         if test is not None:
             t, T, rate, g = _thermal_samples(model, test, avg)
-            pred = (model.predict(T, temp_rate_cps=rate) if uses_rate else model.predict(T)) / DPH_TO_RPS
+            pred = model.predict(T, temp_rate_cps=rate if uses_rate else None, lagged=True) / DPH_TO_RPS
             test_s = (T, g - (g - pred).mean(axis=0))
     inside = (grid >= lo) & (grid <= hi)
     for i, ax in enumerate(axes):

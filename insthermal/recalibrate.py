@@ -50,6 +50,7 @@ class FieldSamples:
     Attributes
     ----------
     t_s, temp_c, temp_rate_cps : ndarray, shape (K,)
+        Time, the model's input temperature (the reading through the model's lag, ``temp_lag_s``) and its rate.
     bias : ndarray, shape (K, 3)
         Total gyro bias f(T) + b̂ˢ (smoothed), rad/s.
     sigma : ndarray, shape (K, 3)
@@ -239,7 +240,10 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
     Tg = np.linspace(lo, hi, grid)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)
-        prior = np.column_stack([np.zeros(grid) if m is None else m.predict(Tg)[:, i] for i, m in enumerate(models)])
+        # the grid, the bins and the field samples are all in the model's input temperature (navigate lags the
+        # record through the model's lag before it smooths): the refit takes them as they are
+        prior = np.column_stack([np.zeros(grid) if m is None else m.predict(Tg, lagged=True)[:, i]
+                                 for i, m in enumerate(models)])
     if prior_sigma_dph is None:
         ps = np.maximum(0.25 * np.ptp(prior, axis=0), 0.01 * DPH_TO_RPS)
     else:
@@ -273,7 +277,7 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
     learnt = np.any([r < 0.9 for r in ratios], axis=0) if ratios else np.ones(3, dtype=bool)
     observed = (sig < ps) & learnt
     params = {k: v for k, v in ref.get_params().items()}
-    params.update(average_s=1.0, robust=None, median_window=0)
+    params.update(average_s=1.0, robust=None, median_window=0, temp_lag_s=0.0)
     new = ThermalBiasModel(**params).fit(recs, sample_weight=[w / np.max(weights[0]) for w in weights]) \
         if observed.any() else None
     prev = report.get("recalibration", {})
@@ -292,6 +296,7 @@ def recalibrate(bench, runs, prior_sigma_dph=None, bin_c=0.25, grid=60):
         d = (k_prev * d_prior + np.sum(d_runs, axis=0)) / (k_prev + len(d_runs))
         for i in range(3):
             new.nets_[i].bias_ += d[i] / new.y_half_[i]
+        new.temp_lag_s = ref.temp_lag_s  # fitted on input temperatures: the curve keeps the bench model's lag
     if new is not None:
         new.residual_ = _recalibrated_residual(SelectedModel(models, report).residual_, runs, field_sig)
     out = [new if observed[i] else models[i] for i in range(3)]

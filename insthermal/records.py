@@ -13,10 +13,12 @@ Aiding measurements live in :mod:`insthermal.aiding`, file I/O in :mod:`instherm
 from __future__ import annotations
 
 import csv
+import math
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from insthermal.aiding import (  # noqa: F401  (re-exported)
     BodyVelocity,
@@ -378,6 +380,55 @@ def block_average(t_s, temp_c, gyro, period_s=1.0, min_fill=0.5):
     def avg(v):
         return np.bincount(k, weights=v, minlength=cnt.size)[keep] / cnt[keep]
     return avg(t), avg(T), np.column_stack([avg(g[:, i]) for i in range(3)])
+
+
+def lagged_temperature(t_s, temp_c, lag_s):
+    """The temperature through a first-order lag of time constant ``lag_s``: the coil behind its sensor.
+
+    A FOG's sensing coil is a mass of its own: it follows the housing, where the temperature sensor sits, with a
+    time constant of minutes, so during and after a ramp the sensor leads the coil by about ``lag_s × dT/dt``. The
+    lag is exact for a reading that is linear between its samples (any spacing), and starts at the first reading
+    (a unit in equilibrium when the record begins; a start mid-ramp errs for a few ``lag_s``).
+
+    Parameters
+    ----------
+    t_s : ndarray, shape (N,)
+        Strictly increasing, s.
+    temp_c : ndarray, shape (N,)
+        °C.
+    lag_s : float
+        Time constant, s; 0 returns ``temp_c`` unchanged.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        °C.
+    """
+    T = real_array(temp_c, "temp_c")
+    if not (isinstance(lag_s, int | float) and not isinstance(lag_s, bool) and math.isfinite(lag_s) and lag_s >= 0):
+        raise ValueError(f"`temp_lag_s` must be a number of seconds ≥ 0, got {lag_s!r}")
+    if lag_s == 0:
+        return T
+    t = real_array(t_s, "t_s")
+    if t.ndim != 1 or T.shape != t.shape:
+        raise ValueError(f"`t_s` and `temp_c` must have the same shape (N,), got {t.shape} and {T.shape}")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(T))):
+        raise ValueError("`t_s` and `temp_c` must be finite for a lagged temperature")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("`t_s` must be strictly increasing for a lagged temperature")
+    return _lag_kernel(t.astype(float), T.astype(float), float(lag_s))
+
+
+@njit(cache=True)
+def _lag_kernel(t, x, tau):
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for k in range(x.size - 1):
+        dt = t[k + 1] - t[k]
+        a = math.exp(-dt / tau)
+        ts = tau * (x[k + 1] - x[k]) / dt  # τ × the slope over the interval: the lag's steady offset on a ramp
+        y[k + 1] = x[k + 1] - ts + a * (y[k] - x[k] + ts)
+    return y
 
 
 def temperature_rate(t_s, temp_c, window_s=120.0):

@@ -288,3 +288,104 @@ def _check_residual(r, where):
     if not isinstance(r.get("validation", ""), str):
         raise ValueError(f"{where}: `residual.validation` must be a string")
     return out
+
+
+#: the lags ``fit --temp-lag-s auto`` tries, s: from none to a coil three times slower than a typical FOG's
+TEMP_LAG_GRID_S = (0.0, 120.0, 240.0, 360.0, 480.0, 720.0, 1200.0)
+
+
+def choose_temp_lag(model, records, reference_rate=None, grid_s=TEMP_LAG_GRID_S):
+    """Fit ``model`` at the lag of its input temperature that held-out data favour: the sensor leads the coil
+    through ramps and soaks, and a model of the reading itself leaves that lead's misfit for the filter.
+
+    Each lag in ``grid_s`` is scored on the records' 10 s averages with a fixed basis (eight Gaussians evenly
+    over the lagged range, an affine term, the temperature rate where the model takes it, one level per run),
+    least squares, held out as :func:`residual_report` holds out (leave-one-run-out, or five interleaved folds of
+    120 s blocks of one run): the score is the mean over the axes of the held-out 120 s means' power relative to
+    no lag (each axis counts alike, whatever its size; the block means keep the white noise out of it). The
+    parabola through the best grid lag and its neighbours gives one more lag to score. A lag is kept only where it
+    lowers the score by a tenth or more: a record whose temperature only drifts (one warm-up) cannot tell a lag
+    from the curve's shape, and noise alone would pick one. The model is then fitted once, at that lag.
+
+    Parameters
+    ----------
+    model : ThermalBiasModel
+        Unfitted; its parameters (but ``temp_lag_s``) are kept.
+    records : ThermalRecord or sequence of them
+    reference_rate : array_like, optional
+        As for :meth:`ThermalBiasModel.fit`.
+    grid_s : sequence of float
+        Lags to try, s (0 among them).
+
+    Returns
+    -------
+    ThermalBiasModel
+        Fitted at the chosen lag; ``provenance_['temp_lag']`` holds the lags tried, their scores and the choice.
+    """
+    from insthermal.model import as_records
+
+    records = as_records(records)
+    grid = sorted({0.0, *(float(g) for g in grid_s)})
+    scores = [_lag_score(model, records, lag) for lag in grid]
+    first = np.array(scores)
+    use = first[0] > 0
+    rel0 = np.mean(first[:, use] / first[0, use], axis=1) if use.any() else np.ones(len(grid))
+    b = int(np.argmin(rel0))
+    if 0 < b < len(grid) - 1:
+        # the vertex of the parabola through the best lag and its neighbours, scored too
+        x, y = np.array(grid[b - 1:b + 2]), rel0[b - 1:b + 2]
+        c2, c1, _ = np.polyfit(x, y, 2)
+        if c2 > 0:
+            grid.append(float(np.clip(round(-c1 / (2 * c2), 1), x[0], x[2])))
+            scores.append(_lag_score(model, records, grid[-1]))
+    P = np.array(scores)  # (L, 3)
+    use = P[0] > 0
+    rel = np.mean(P[:, use] / P[0, use], axis=1) if use.any() else np.ones(len(grid))
+    best = int(np.argmin(rel))
+    if rel[best] > 0.9:
+        best = 0
+    chosen = type(model)(**{**model.get_params(), "temp_lag_s": grid[best]}).fit(records,
+                                                                                 reference_rate=reference_rate)
+    chosen.provenance_["temp_lag"] = {"lags_s": grid, "score": rel.tolist(), "chosen_s": grid[best],
+                                      "scored_by": "held-out 120 s means of a fixed 8-Gaussian affine basis, "
+                                                   "relative to no lag, mean over the axes"}
+    return chosen
+
+
+def _lag_score(model, records, lag, n_basis=8):
+    """Held-out misfit power per axis, (3,) (rad/s)², of a fixed basis in the temperature lagged by ``lag``: the
+    sum of the squared held-out 120 s means (see :func:`choose_temp_lag`)."""
+    # 10 s averages (or the model's, if longer): the score is of 120 s means, and a tenth of the rows costs a tenth
+    trial = type(model)(**{**model.get_params(), "temp_lag_s": lag, "average_s": max(model.average_s, 10.0)})
+    data = [trial.training_data(r) for r in records]
+    X = np.vstack([d[0] for d in data])
+    lo, hi = X[:, 0].min(), X[:, 0].max()
+    x = 2.0 * (X[:, 0] - lo) / max(hi - lo, 1e-9) - 1.0
+    c = np.linspace(-1.0, 1.0, n_basis)
+    w = 2.0 / (n_basis - 1)
+    cols = [np.exp(-0.5 * ((x[:, None] - c[None, :]) / w) ** 2), x[:, None]]
+    if X.shape[1] > 1:
+        cols.append((X[:, 1] / max(np.abs(X[:, 1]).max(), 1e-12))[:, None])
+    run = np.concatenate([np.full(len(d[2]), i) for i, d in enumerate(data)])
+    A = np.hstack(cols + [(run[:, None] == np.arange(len(data))[None, :]).astype(float)])
+    Y = np.vstack([d[1] for d in data])
+    blk = np.concatenate([((d[2] - d[2][0]) // 120.0).astype(int) for d in data])
+    if len(data) >= 2:
+        folds = [run == h for h in range(len(data))]
+    else:
+        folds = [blk % 5 == f for f in range(5)]
+    if any(f.all() or not f.any() for f in folds) or np.unique(blk).size < 5:
+        raise ValueError("--temp-lag-s auto needs held-out data to compare lags: a record longer than 10 min "
+                         "(five folds of 120 s blocks), or two runs")
+    out = np.zeros(3)
+    for f in folds:
+        keep = np.any(A[~f] != 0, axis=0)  # a held-out run's level column is empty in training
+        beta = np.linalg.lstsq(A[~f][:, keep], Y[~f], rcond=None)[0]
+        e = Y[f] - A[f][:, keep] @ beta
+        e -= e.mean(axis=0)  # the held-out level (a run's turn-on bias) is the filter's
+        key = run[f] * 100000 + blk[f]  # the held-out 120 s blocks
+        _, inv = np.unique(key, return_inverse=True)
+        cnt = np.bincount(inv)
+        for a in range(3):
+            out[a] += np.sum((np.bincount(inv, weights=e[:, a]) / cnt) ** 2)
+    return out

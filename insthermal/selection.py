@@ -70,7 +70,7 @@ def _score(model, rec, ref, offset_from=None, window_s=60.0):
         g = g - ref
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ExtrapolationWarning)
-        f = model.predict(X[:, 0], temp_rate_cps=X[:, 1] if X.shape[1] > 1 else None)
+        f = model.predict(X[:, 0], temp_rate_cps=X[:, 1] if X.shape[1] > 1 else None, lagged=True)
     r = g - f
     r = r - (r.mean(axis=0) if offset_from is None else offset_from)
     return _window_ms(t, r, window_s), (g - f).mean(axis=0)
@@ -135,6 +135,21 @@ class SelectedModel:
         return next((m.average_s for m in self.models if m is not None), 1.0)
 
     @property
+    def temp_lag_s(self):
+        """The lag of the input temperature, s: one for the three axes (one sensor; their fit shares it)."""
+        lags = {float(m.temp_lag_s) for m in self.models if m is not None}
+        if len(lags) > 1:
+            raise ValueError(f"the axes' models lag their temperature input differently ({sorted(lags)} s): one "
+                             "temperature sensor has one lag")
+        return lags.pop() if lags else 0.0
+
+    def input_temperature(self, t_s, temp_c):
+        """The temperature the axes' models take, (N,) °C (:meth:`ThermalBiasModel.input_temperature`)."""
+        self.temp_lag_s  # noqa: B018  (one lag, or a clear error)
+        m = self._any
+        return np.asarray(temp_c, dtype=float) if m is None else m.input_temperature(t_s, temp_c)
+
+    @property
     def x_lo_(self):
         return np.array([min(m.x_lo_[0] for m in self.models if m is not None)]) if self._any else np.array([np.nan])
 
@@ -197,9 +212,10 @@ class SelectedModel:
     def nets_(self):
         return [m.nets_[i] if m is not None else None for i, m in enumerate(self.models)]
 
-    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s"):
+    def predict(self, temp_c, t_s=None, temp_rate_cps=None, return_extrapolated=False, gyro_unit="rad/s",
+                lagged=False):
         """Bias (N, 3) in ``gyro_unit`` (rad/s by default) from each axis's own model (0 where none); flags where
-        any axis extrapolates."""
+        any axis extrapolates. ``lagged``: ``temp_c`` is already the input temperature (:meth:`input_temperature`)."""
         T = np.asarray(temp_c, dtype=float)
         out = np.zeros((T.size, 3))
         flags = np.zeros(T.size, dtype=bool)
@@ -210,7 +226,7 @@ class SelectedModel:
                 if m is None:
                     continue
                 if id(m) not in done:
-                    done[id(m)] = m.predict(T, t_s, temp_rate_cps, return_extrapolated=True)
+                    done[id(m)] = m.predict(T, t_s, temp_rate_cps, return_extrapolated=True, lagged=lagged)
                 b, f = done[id(m)]
                 out[:, i] = b[:, i]
                 flags |= f

@@ -115,7 +115,8 @@ class NavSolution:
     smoothed : dict or None
         With ``smooth``: ``gyro_bias`` (K, 3) total bias f(T) + b̂ smoothed over the whole run, rad/s;
         ``sigma`` (K, n) smoothed 1σ; ``P_gyro_bias`` (K, 3, 3); ``temp_c`` and ``temp_rate_cps`` (K,)
-        epoch means of the record's temperature and its rate.
+        epoch means of the record's temperature (through the thermal model's lag where it has one: the
+        temperature its prediction took) and its rate.
     """
 
     t_s: np.ndarray

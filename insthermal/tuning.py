@@ -91,6 +91,8 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
     v["accel_vrw"], why["accel_vrw"] = spec.accel_vrw_mpsph, "spec accel.vrw_mpsph"
     turn_on, bi, tc = spec.gyro_turn_on_bias_dph, spec.gyro_bias_instability_dph, spec.gyro_bias_temp_coeff_dph_per_c
     T = None if temp_c is None else np.asarray(temp_c, dtype=float)
+    if T is not None and t_s is not None and getattr(model, "temp_lag_s", 0):
+        T = model.input_temperature(t_s, T)  # the temperature the model's range, slopes and rate are in
     span = float(np.percentile(T, 99.5) - np.percentile(T, 0.5)) if T is not None and T.size else None
     if model is None:
         const, slow, walk = _datasheet_terms(turn_on, tc, span)

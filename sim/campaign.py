@@ -378,6 +378,8 @@ def _fit_line(scn, key):
     cmd += f" --centers {comp['centers']}" if comp["method"] == "uniform" else f" --rho {comp['rho']!r}"
     if comp["affine"]:
         cmd += " --affine"
+    if comp["temp_lag_s"] != 0:
+        cmd += f" --temp-lag-s {comp['temp_lag_s']}"
     if key == "rbf-rate":
         cmd += " --inputs temperature+rate"
     if cal["reference"] == "earth-rate":

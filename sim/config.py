@@ -179,7 +179,10 @@ SCHEMA = {
                                   and len(set(v)) == len(v)),
                      "method": (str, False, "uniform", lambda v: v in ("uniform", "ols")),
                      "centers": (int, False, 4, _pos), "affine": (bool, False, False, None),
-                     "rho": (_NUM, False, 0.01, lambda v: 0 < v < 1)},
+                     "rho": (_NUM, False, 0.01, lambda v: 0 < v < 1),
+                     # the lag of the model's input temperature, s, or 'auto' (fit --temp-lag-s; 0: the reading)
+                     "temp_lag_s": ((int, float, str), False, 0.0,
+                                    lambda v: v == "auto" if isinstance(v, str) else math.isfinite(v) and v >= 0)},
     "ekf": {"residual_sigma_dph": (_NUM, False, None, _pos), "bias_tau_s": (_NUM, False, None, _pos),
             "rate_sigma_dph_per_cpm": (_NUM, False, 0.0, _nonneg),
             # what the filter is told of the (perfect) initial attitude: a gyrocompass alignment's accuracy
@@ -233,6 +236,8 @@ _HINT = {
 def _type_name(t):
     if t == _NUMVEC:
         return "a number or a list of 3 numbers"
+    if t == (int, float, str):
+        return "a number or a string"
     if isinstance(t, tuple):
         return "a number"
     return {str: "a string", bool: "true/false", int: "an integer", list: "a list"}[t]
@@ -307,7 +312,7 @@ def parse_scenario(d, name="scenario"):
                 raise ScenarioError(f"{name}: {sec}.{k} = {v!r} is not a possible value"
                                     + (f"; expected {allowed}" if allowed else ""))
             sec_out[k] = [float(x) for x in v] if isinstance(v, list) and typ == _NUMVEC else \
-                float(v) if isinstance(typ, tuple) else v
+                float(v) if isinstance(typ, tuple) and not isinstance(v, str) else v
         out[sec] = sec_out
     # cross-field checks
     run = out["run"]

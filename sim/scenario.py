@@ -29,6 +29,7 @@ import numpy as np
 from insthermal.metrics import drift_reduction, named_error_stats
 from insthermal.model import ExtrapolationWarning, ThermalBiasModel
 from insthermal.navigate import NavigationWarning, navigate
+from insthermal.residual import choose_temp_lag
 from insthermal.units import DPH_TO_RPS
 from sim import trajectory as tj
 from sim.closedloop import initial_rpy, judge, make_aiding, make_imu_record
@@ -107,7 +108,9 @@ class ScenarioResult:
         if self.rbf:
             # the 'rbf' key holds the rbf variant's errors (if run) and the model's figures
             out.setdefault("rbf", {}).update(train_nmse=_xyz(self.rbf["train_nmse"]),
-                                             drift_reduction=_xyz(self.rbf["drift_reduction"]))
+                                             drift_reduction=_xyz(self.rbf["drift_reduction"]),
+                                             # the lag of the model's input temperature, s (fit --temp-lag-s)
+                                             temp_lag_s=float(getattr(self.rbf["model"], "temp_lag_s", 0.0)))
             if "bench_drift_reduction" in self.rbf:
                 out["rbf"]["bench_drift_reduction"] = _xyz(self.rbf["bench_drift_reduction"])
                 out["rbf"]["recalibration"] = getattr(self.rbf["model"], "report", {}).get("recalibration")
@@ -149,7 +152,14 @@ def calibrate(scn):
                            imu_kw={"gyro_sf_ppm": tuple(imu["gyro_sf_fixed_ppm"])})
     ref = static_earth_rate_b(site["latitude_deg"], rpy) if cal["reference"] == "earth-rate" else None
     models = {}
-    kw = dict(method=comp["method"], n_centers=comp["centers"], affine=comp["affine"], rho=comp["rho"])
+    lag = comp["temp_lag_s"]
+    kw = dict(method=comp["method"], n_centers=comp["centers"], affine=comp["affine"], rho=comp["rho"],
+              temp_lag_s=0.0 if lag == "auto" else float(lag))
+
+    def fit(recs, ref=None, **extra):  # as `insthermal fit`, with --temp-lag-s auto where asked
+        m = ThermalBiasModel(**kw, **extra)
+        return choose_temp_lag(m, recs, reference_rate=ref) if lag == "auto" else m.fit(recs, reference_rate=ref)
+
     if cal["records"]:
         # the user's real calibration runs; their earth rate is unknown here, so the drift is fitted relative
         # to each run's level
@@ -157,14 +167,14 @@ def calibrate(scn):
 
         recs = [read_record_csv(p, gyro_unit=cal["records_gyro_unit"], carry=False) for p in cal["records"]]
         if any(v.startswith("rbf") and "rate" not in v for v in comp["variants"]):
-            models["rbf"] = ThermalBiasModel(**kw).fit(recs)
+            models["rbf"] = fit(recs)
         if "rbf-rate+ekf" in comp["variants"]:
-            models["rbf-rate"] = ThermalBiasModel(inputs="temperature+rate", **kw).fit(recs)
+            models["rbf-rate"] = fit(recs, inputs="temperature+rate")
         return models, None
     if any(v.startswith("rbf") and "rate" not in v for v in comp["variants"]):
-        models["rbf"] = ThermalBiasModel(**kw).fit(lab.record, reference_rate=ref)
+        models["rbf"] = fit(lab.record, ref)
     if "rbf-rate+ekf" in comp["variants"]:
-        models["rbf-rate"] = ThermalBiasModel(inputs="temperature+rate", **kw).fit(lab.record, reference_rate=ref)
+        models["rbf-rate"] = fit(lab.record, ref, inputs="temperature+rate")
     return models, lab
 
 

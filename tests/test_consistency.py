@@ -111,27 +111,27 @@ def test_static_zupt_at_the_imu_rate_is_consistent():
 
 def test_chamber_cycle_tuned_from_the_datasheet_and_the_model_is_never_over_confident():
     """The shipped chamber scenario (navigation grade, −20 → +60 °C ambient at 1 °C/min, ZUPT at 1 Hz, the RBF from
-    a 4 h cycle), 2 h, tuned as a user is (the default, ``ekf.tuning = "specification"``): attitude and bias under
-    their upper bound on every epoch (100 % / 100 %). The simulator's own rules, which read the true thermal law,
-    are over-confident here: 56 % / 81 %, heading RMS(e/σ) 1.71 (``benchmarks/spec_consistency.py``)."""
+    a 4 h cycle through its fitted lag of the input temperature), 2 h, tuned as a user is (the default,
+    ``ekf.tuning = "specification"``): attitude and bias under their upper bound on every epoch (100 % / 100 %),
+    largest RMS(e/σ) 0.97 (``benchmarks/spec_consistency.py``). (Before the model took the coil's lag, the
+    simulator's own rules were over-confident here, 56 % / 81 %; with it they are 100 % / 100 % too.)"""
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0)
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
 def test_tactical_chamber_cycle_with_zupt_is_consistent():
     """A tactical-grade unit (1 °/h turn-on, 0.5 °/h instability, 500 ppm) through 2 h of the chamber cycle
-    (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle, with
-    the simulator's rules (``ekf.tuning = "scenario"``: they know the thermal law).
+    (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle, tuned
+    as a user is (from the datasheet and the model file).
 
-    The heading is observed only by gyrocompassing over hours, so the bias state is a random constant with the
-    temperature-driven walk and the instability is attitude noise (``bias_tau_s = inf`` in the scenario): with
-    a Gauss–Markov state the heading reached RMS(e/σ) ≈ 2 and ANEES under its upper band on half the epochs.
-    Tuned from the datasheet and the model file this case is not yet met (attitude under its bound on 89 % of the
-    epochs, bias 93 %: the east bias at the hot soak moves by the heating/cooling hysteresis while the record's
-    temperature stands still; docs/validation/consistency.md).
+    The model takes the temperature through the lag its fit measured (``fit --temp-lag-s auto``, 360–390 s): the
+    sensor on the housing leads the coil by τ·dT/dt, 6 °C on a 1 °C/min ramp, and a model of the reading itself
+    left a misfit that moved at each ramp's end while the reading stood still. Without the lag the attitude was
+    under its bound on 89 % of the epochs and the bias on 93 %; with it 98 % / 99 %, largest RMS(e/σ) 1.16 (the
+    heading; ``benchmarks/spec_consistency.py``).
     """
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0,
-                                                   over=("imu.grade=tactical", "ekf.tuning=scenario"))
+                                                   over=("imu.grade=tactical",))
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 

@@ -321,9 +321,11 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path, s
     scn.write_text(text)
     exe = [sys.executable, "-m", "insthermal.cli"]
     out = tmp_path / "sim"
+    # the aligned start also fits a lagged input temperature (the model file's temp_lag_s, the fit's --temp-lag-s)
+    lag = ["compensation.temp_lag_s=300.0"] if start == "aligned" else []
     r = subprocess.run(exe + ["simulate", str(scn), "-o", str(out), "--records", "--json", "--no-progress", "--set",
                               "ekf.tuning=specification", "--set", "compensation.variants=['rbf+ekf']", "--set",
-                              f"ekf.initial_attitude={start!r}"],
+                              f"ekf.initial_attitude={start!r}"] + [x for a in lag for x in ("--set", a)],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     summ = json.loads(r.stdout)
@@ -342,8 +344,9 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path, s
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     a, b = load_model(rec / "model_rbf.json"), load_model(rec / "refit.json")
+    assert ("--temp-lag-s 300.0" in fit) == bool(lag) and a.temp_lag_s == b.temp_lag_s == (300.0 if lag else 0.0)
     T = np.linspace(a.x_lo_[0], a.x_hi_[0], 50)
-    np.testing.assert_allclose(b.predict(T), a.predict(T), rtol=1e-9, atol=1e-15)
+    np.testing.assert_allclose(b.predict(T, lagged=True), a.predict(T, lagged=True), rtol=1e-9, atol=1e-15)
     r = subprocess.run(exe + nav.split()[1:], cwd=rec, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     r = subprocess.run(exe + ["compare", "nav_rbf_ekf/solution.csv", "truth.csv", "--json"], cwd=rec,
@@ -357,7 +360,7 @@ def test_a_scenario_tuned_from_its_written_files_is_what_a_user_runs(tmp_path, s
 
     res = run_scenario(with_overrides(load_scenario(scn), ["ekf.tuning=specification",
                                                            "compensation.variants=['rbf+ekf']",
-                                                           f"ekf.initial_attitude={start!r}"]))
+                                                           f"ekf.initial_attitude={start!r}"] + lag))
     ncfg = res.variants["rbf+ekf"].solution.info["nav_config"]
     e = res.scenario["ekf"]
     files = nav_config(load_imu_spec(rec / "imu.toml"), read_nav_csv(rec / "imu.csv"),

@@ -172,19 +172,22 @@ def test_land_vehicle_with_position_fixes():
     assert pn["rbf+ekf"] < 2.0 and pn["ekf"] < 2.0 and pn["none"] > 10 * pn["rbf+ekf"]
 
 
-def test_thermal_chamber_needs_the_rate_input():
-    """Through the chamber cycle the temperature-only model leaves the rate (Shupe) term: the rate input reduces
-    the drift 27–147× where the temperature alone gives 1.6–7.8×, and the heading follows. Tuned from the datasheet
-    and the model file, rbf-rate+ekf's yaw is 2.9′ against rbf+ekf's 9.0′ (the simulator's rules, which read the
-    true law and cover 10× more of the residual's change, gave 0.88′ against 9.4′: a filter tuned from what the
-    rate model measured of itself follows the east residual's slow change less)."""
+def test_thermal_chamber_needs_the_coil_lag_and_on_x_the_rate_input():
+    """Through the chamber cycle the sensor on the housing leads the coil by τ·dT/dt. The fit measures the lag
+    (360–390 s: the coil's 400 s behind the housing, less the sensor's 40 s) and the temperature-only model then
+    reduces the y and z drift 344× and 56× (7.8× and 6.9× on the reading itself, the fit told no lag). What is left
+    is the rate (Shupe) and gradient terms, which nearly cancel on y and z and add on x: there the rate input
+    reduces the drift 33× against 2.3×. The heading follows: rbf+ekf's yaw is 1.7′ (9.0′ without the lag),
+    rbf-rate+ekf's 0.56′ (2.9′), ekf's 137′."""
     scn = load_scenario(SCENARIO_DIR / "thermal_chamber.toml").shortened(duration_s=7200.0, calibration_s=14400.0,
                                                                           imu_rate_hz=10)
-    s = run_scenario(scn).summary()
+    res = run_scenario(scn)
+    s = res.summary()
+    assert 300.0 < s["rbf"]["temp_lag_s"] < 450.0
     rate_red, temp_red = s["rbf"]["rate_input"]["drift_reduction"], s["rbf"]["drift_reduction"]
-    assert all(rate_red[a] > 3 * temp_red[a] for a in "xyz")
-    assert 2.5 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf")
-    assert _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf") / 5
+    assert temp_red["y"] > 100 and temp_red["z"] > 30
+    assert rate_red["x"] > 10 * temp_red["x"]
+    assert 2 * _yaw_rms(s, "rbf-rate+ekf") < _yaw_rms(s, "rbf+ekf") < _yaw_rms(s, "ekf") / 50
 
 
 def test_upside_down_unit_reads_small_roll_errors():

@@ -205,12 +205,17 @@ perfect initial heading (`none`, `rbf`) does not gyrocompass at all: over short 
 only with ε_D·t (and an east bias only tilts it, Schuler), so with a good thermal model `rbf` alone is
 already close to `rbf+ekf` in yaw — the filter's gain is in roll and pitch, and in runs long enough for the
 free inertial errors to grow."""),
-    ("md", "## The temperature-rate input on a thermal-chamber cycle (hysteresis between heating and cooling)"),
+    ("md", """## A thermal-chamber cycle: the coil's lag, and the temperature-rate input
+
+Through ramps and soaks the sensor on the housing leads the fibre coil by minutes. The scenario's fit measures that
+lag on held-out data (`fit --temp-lag-s auto`) and the networks take the lagged temperature; what is then left is
+the rate (Shupe) and gradient terms, which the temperature-rate input takes where they do not cancel (here on x)."""),
     ("code", '''ch = load_scenario(SCENARIO_DIR / "thermal_chamber.toml")
 if FAST:
     ch = ch.shortened(duration_s=7200.0, calibration_s=14400.0, imu_rate_hz=10)
 rc = run_scenario(ch)
 sc = rc.summary()
+print("the fit's lag of the input temperature:", round(rc.rbf["model"].temp_lag_s, 1), "s")
 print("temperature only:", {k: round(x, 1) for k, x in sc["rbf"]["drift_reduction"].items()})
 print("temperature + rate:", {k: round(x, 1) for k, x in sc["rbf"]["rate_input"]["drift_reduction"].items()})
 th = rc.thermal
@@ -218,8 +223,9 @@ plots.temperature_profile(th["t_s"], {"ambient": th["ambient_c"], "coil": th["co
     ("code", '''yaw = {v: s[v]["attitude_error_deg"]["yaw"]["rms"] for v in s["variants"]}
 assert min(s["rbf"]["drift_reduction"].values()) >= 10.0
 assert yaw["rbf"] < yaw["none"] and 2 * yaw["rbf+ekf"] <= yaw["ekf"]
-rate_red = sc["rbf"]["rate_input"]["drift_reduction"]
-assert all(rate_red[a] > sc["rbf"]["drift_reduction"][a] for a in "xyz")
+rate_red, temp_red = sc["rbf"]["rate_input"]["drift_reduction"], sc["rbf"]["drift_reduction"]
+assert 200.0 < rc.rbf["model"].temp_lag_s < 600.0  # the coil's 400 s behind the housing, less the sensor's 40 s
+assert temp_red["y"] >= 10.0 and temp_red["z"] >= 10.0 and rate_red["x"] > 3 * temp_red["x"]
 print("yaw RMS [arcmin]:", {k: round(60 * x, 2) for k, x in yaw.items()})'''),
 ]
 
