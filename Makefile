@@ -20,9 +20,10 @@ lint: $(STAMP)
 	$(BIN)/ruff check insthermal sim tests benchmarks tools
 
 # the tests (one line per file, with its progress), then the notebooks top to bottom in their fast mode
-# (INSTHERMAL_FAST=1) under nbmake: about 7 min on 2 cores
+# (INSTHERMAL_FAST=1) under nbmake: about 7-9 min on 2 cores; the 15 slowest are listed at the end (the suite is
+# kept well under 10 min: that list says where the time goes)
 test: $(STAMP) lint
-	INSTHERMAL_FAST=1 $(BIN)/python -m pytest tests --nbmake notebooks
+	INSTHERMAL_FAST=1 $(BIN)/python -m pytest tests --nbmake notebooks --durations=15
 
 notebooks: $(STAMP)
 	$(BIN)/python tools/make_notebooks.py
