@@ -19,11 +19,13 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check insthermal sim tests benchmarks tools
 
-# the tests (one line per file, with its progress), then the notebooks top to bottom in their fast mode
-# (INSTHERMAL_FAST=1) under nbmake: about 7-9 min on 2 cores; the 15 slowest are listed at the end (the suite is
-# kept well under 10 min: that list says where the time goes)
+# the tests (one line per file, with its progress), in the notebooks' fast mode (INSTHERMAL_FAST=1): about 8 min
+# on 2 cores; the 15 slowest are listed at the end (the suite is kept well under 10 min: that list says where the
+# time goes). The notebooks run top to bottom once, in tests/test_docs.py's build of the site (myst-nb executes
+# them and fails the build on any error: nb_execution_raise_on_error); they ran a second time under nbmake until
+# that cost 35 s of CI's budget for nothing more
 test: $(STAMP) lint
-	INSTHERMAL_FAST=1 $(BIN)/python -m pytest tests --nbmake notebooks --durations=15
+	INSTHERMAL_FAST=1 $(BIN)/python -m pytest tests --durations=15
 
 notebooks: $(STAMP)
 	$(BIN)/python tools/make_notebooks.py

@@ -439,7 +439,8 @@ class ThermalBiasModel:
             out_d = np.any((X < self.x_lo_ - tol) | (X > self.x_hi_ + tol), axis=0)
             parts = []
             if out_d[0]:
-                parts.append(f"temperature {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given "
+                lag = f" (the reading through the model's {self.temp_lag_s:g} s lag)" if self.temp_lag_s else ""
+                parts.append(f"temperature{lag} {self.x_lo_[0]:.2f}–{self.x_hi_[0]:.2f} °C; given "
                              f"{float(X[:, 0].min()):.2f}–{float(X[:, 0].max()):.2f} °C")
             if self.uses_rate and out_d[1]:
                 parts.append(f"temperature rate {60 * self.x_lo_[1]:.3f}–{60 * self.x_hi_[1]:.3f} °C/min; given "

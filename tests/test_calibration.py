@@ -66,8 +66,12 @@ def test_axis_whose_drift_changes_sign_is_not_compensated():
 
 
 def test_hysteresis_needs_the_rate_input():
-    ch = [synthetic_record("chamber", 20, 28800, 1, grade="navigation", seed=s).record for s in (11, 12)]
-    test = synthetic_record("chamber", 20, 28800, 1, grade="navigation", seed=13).record
+    """Two 4 h chamber cycles (one heating and one cooling ramp each, at 1 °C/min): the selection takes the rate
+    input on at least two axes, and on a third cycle it reduces the drift 1.5× more than the temperature-only
+    families and by more than 8× (measured 17 / 38 / 49× against 4.4 / 6.6 / 5.9×; 8 h cycles gave 10 / 26 / 29×
+    against 3.6 / 5.6 / 5.1× at twice the time)."""
+    ch = [synthetic_record("chamber", 20, 14400, 1, grade="navigation", seed=s).record for s in (11, 12)]
+    test = synthetic_record("chamber", 20, 14400, 1, grade="navigation", seed=13).record
     sel = select_model(ch)
     assert sum("+rate" in v["family"] for v in sel.report["axes"].values()) >= 2
     temp_only = select_model(ch, families=[f for f in DEFAULT_FAMILIES if f["inputs"] == "temperature"])

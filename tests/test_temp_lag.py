@@ -141,3 +141,19 @@ def test_cli_fit_takes_the_lag(tmp_path):
     bad = run("-o", str(tmp_path / "n.json"), "--temp-lag-s", "slow")
     assert bad.returncode != 0 and "--temp-lag-s must be a number of seconds" in bad.stderr
     assert not (tmp_path / "n.json").exists()
+
+
+def test_the_scenario_key_takes_a_number_or_auto_and_says_what_else_is_wrong():
+    """``[compensation] temp_lag_s``: seconds ≥ 0 or "auto" (the fit's --temp-lag-s); anything else is refused by
+    name, and the fit line of ``commands.txt`` carries what was given."""
+    from sim.campaign import _fit_line
+    from sim.config import ScenarioError
+    from sim.scenario import SCENARIO_DIR, load_scenario, with_overrides
+
+    scn = load_scenario(SCENARIO_DIR / "thermal_chamber.toml")
+    assert scn["compensation"]["temp_lag_s"] == "auto" and "--temp-lag-s auto" in _fit_line(scn, "rbf")
+    assert "--temp-lag-s 300.0" in _fit_line(with_overrides(scn, ["compensation.temp_lag_s=300"]), "rbf")
+    assert "--temp-lag-s" not in _fit_line(with_overrides(scn, ["compensation.temp_lag_s=0"]), "rbf")
+    for bad in ("'slow'", "-1", "true"):
+        with pytest.raises(ScenarioError, match=r"compensation\.temp_lag_s"):
+            with_overrides(scn, [f"compensation.temp_lag_s={bad}"])
