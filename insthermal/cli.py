@@ -389,7 +389,8 @@ def evaluate_record(m, r, window_s=60.0):
         axes[ax] = {
             "compensated": bool(m.enabled_[i]),
             "model": (m.report.get("axes", {}).get(ax, {}).get("family", "selected") if hasattr(m, "report") else
-                      f"{m.method} {m.nets_[i].centers_.shape[0]} centres, {m.inputs}"),
+                      f"{m.method} {m.nets_[i].centers_.shape[0]} centres, {m.inputs}"
+                      + (f" lagged {m.temp_lag_s:g} s" if m.temp_lag_s else "")),
             "drift_std_before_dph": float(before["std"][i] / k),
             "drift_std_after_dph": float(after["std"][i] / k),
             "drift_p2p_before_dph": float(before["p2p"][i] / k),
