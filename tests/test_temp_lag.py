@@ -157,3 +157,26 @@ def test_the_scenario_key_takes_a_number_or_auto_and_says_what_else_is_wrong():
     for bad in ("'slow'", "-1", "true"):
         with pytest.raises(ScenarioError, match=r"compensation\.temp_lag_s"):
             with_overrides(scn, [f"compensation.temp_lag_s={bad}"])
+
+
+def test_recalibration_keeps_the_bench_models_lag():
+    """A field run's smoothed biases come in the model's input temperature (navigate lags the record first): the
+    recalibrated curve is fitted on them as they are and keeps the bench model's lag, and it follows the field's
+    curve where the run went (a 0.3 °/h tilt over 20 °C here, taken to a tenth or better)."""
+    from insthermal.recalibrate import FieldSamples, recalibrate
+
+    t = np.arange(0.0, 14400.0, 1.0)
+    bench = ThermalBiasModel(temp_lag_s=300.0).fit(_record(t, _chamber_temperature(t), seed=6, lag_s=300.0))
+    tf = np.arange(0.0, 7200.0, 10.0)
+    T_in = np.linspace(10.0, 30.0, tf.size)
+    tilt = 0.3 * DPH_TO_RPS * (T_in - 20.0) / 20.0
+    b = bench.predict(T_in, lagged=True) + tilt[:, None]
+    fs = FieldSamples(tf, T_in, np.gradient(T_in, tf), b, np.full(b.shape, 0.002 * DPH_TO_RPS), name="field")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        new = recalibrate(bench, [fs])
+    assert new.temp_lag_s == 300.0
+    inside = slice(10, -10)
+    err_new = np.abs(new.predict(T_in, lagged=True) - b)[inside].max(axis=0)
+    err_old = np.abs(bench.predict(T_in, lagged=True) - b)[inside].max(axis=0)
+    assert np.all(err_new < err_old / 10), (err_new / DPH_TO_RPS, err_old / DPH_TO_RPS)
