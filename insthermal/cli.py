@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 
@@ -206,10 +205,8 @@ def _cmd_fit(a):
                                                                 ("inputs", "temperature"), ("affine", False),
                                                                 ("extrapolation", "clamp"), ("rho", 0.01))
                  if getattr(a, n) != default]
-        if a.earth_rate is not None:
-            fixed.append("--earth-rate")
-        if a.temp_lag_s != "0":
-            fixed.append("--temp-lag-s")
+        fixed += [f for f, given in (("--earth-rate", a.earth_rate is not None), ("--temp-lag-s", a.temp_lag_s != "0"))
+                  if given]
         if fixed:
             raise ValueError(f"{', '.join(fixed)} cannot be combined with --select auto, which chooses the family "
                              "per axis")
@@ -234,26 +231,31 @@ def _cmd_fit(a):
         print(f"wrote {a.output}")
         return 0
     auto_lag = a.temp_lag_s.strip().lower() == "auto"
+    try:  # a number; its range is the model's own check (below)
+        lag = 0.0 if auto_lag else float(a.temp_lag_s)
+    except ValueError:
+        raise ValueError(f"--temp-lag-s must be a number of seconds ≥ 0 or 'auto', got {a.temp_lag_s!r}") from None
     m = ThermalBiasModel(method=a.method, n_centers=a.centers, width=a.width, rho=a.rho,
                          max_centers=a.max_centers, inputs=a.inputs, affine=a.affine,
                          average_s=a.average_s, extrapolation=a.extrapolation,
                          robust=robust, median_window=a.median_window,
-                         temp_lag_s=0.0 if auto_lag else _lag_s(a.temp_lag_s))
+                         temp_lag_s=lag)
     m._check_params()
     if a.plot:
         from insthermal.outdir import check_output_dir
 
         check_output_dir(a.plot, a.records)
+    ref = _earth_rate(a.earth_rate)
     if auto_lag:
         from insthermal.residual import choose_temp_lag
 
-        m = choose_temp_lag(m, recs, reference_rate=_earth_rate(a.earth_rate))
+        m = choose_temp_lag(m, recs, reference_rate=ref)
         tl = m.provenance_["temp_lag"]
         print("temperature lag (held-out misfit relative to none, mean over the axes): "
               + ", ".join(f"{g:g} s {s:.3f}" for g, s in zip(tl["lags_s"], tl["score"], strict=True))
               + f"; chosen {tl['chosen_s']:g} s")
     else:
-        m.fit(recs, reference_rate=_earth_rate(a.earth_rate))
+        m.fit(recs, reference_rate=ref)
     m.save(a.output)
     if a.plot:
         _fit_plots(m, recs, a.plot)
@@ -268,17 +270,6 @@ def _cmd_fit(a):
         print(line)
     print(f"wrote {a.output}")
     return 0
-
-
-def _lag_s(text):
-    """``--temp-lag-s S`` → seconds (≥ 0), with an error naming the flag."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise ValueError(f"--temp-lag-s must be a number of seconds ≥ 0 or 'auto', got {text!r}") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"--temp-lag-s must be a number of seconds ≥ 0 or 'auto', got {text!r}")
-    return v
 
 
 def _earth_rate(text):

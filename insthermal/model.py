@@ -184,7 +184,7 @@ class ThermalBiasModel:
     # ---------------------------------------------------------------- features
     def input_temperature(self, t_s, temp_c):
         """The temperature the networks take, shape (N,) °C: the reading through the model's lag
-        (:func:`insthermal.records.lagged_temperature`, ``temp_lag_s``; the reading itself without one)."""
+        (:func:`insthermal.temperature.lagged_temperature`, ``temp_lag_s``; the reading itself without one)."""
         if not self.temp_lag_s:
             return real_array(temp_c, "temp_c")
         if t_s is None:

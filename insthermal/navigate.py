@@ -171,8 +171,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     info = {"name": record.name, "filter": use_filter, "vertical": "hold" if hold else "free", "t0_s": record.t0_s,
             "nis_window": cfg.nis_window, "nav_config": cfg}
     if model is not None and getattr(model, "temp_lag_s", 0):
-        # the model's input temperature (its lag) for the whole record at once, before anything is cut from it:
-        # every prediction, rate and range check below takes it (``lagged=True``)
+        # the model's input temperature for the whole record, before anything cuts it (below: ``lagged=True``)
         record = dataclasses.replace(record, temp_c=model.input_temperature(record.t_s, record.temp_c))
     record, cfg = alignment.start_at_window(record, aids, model, cfg, info)
     th = _thermal_input(record, model, cfg, info)

@@ -12,6 +12,7 @@ import warnings
 
 import numpy as np
 
+from insthermal.rbf import gaussian_design
 from insthermal.records import temperature_rate
 from insthermal.units import gyro_unit_factor
 
@@ -327,20 +328,16 @@ def choose_temp_lag(model, records, reference_rate=None, grid_s=TEMP_LAG_GRID_S)
     records = as_records(records)
     grid = sorted({0.0, *(float(g) for g in grid_s)})
     scores = [_lag_score(model, records, lag) for lag in grid]
-    first = np.array(scores)
-    use = first[0] > 0
-    rel0 = np.mean(first[:, use] / first[0, use], axis=1) if use.any() else np.ones(len(grid))
-    b = int(np.argmin(rel0))
+    rel = _relative(scores)
+    b = int(np.argmin(rel))
     if 0 < b < len(grid) - 1:
         # the vertex of the parabola through the best lag and its neighbours, scored too
-        x, y = np.array(grid[b - 1:b + 2]), rel0[b - 1:b + 2]
+        x, y = np.array(grid[b - 1:b + 2]), rel[b - 1:b + 2]
         c2, c1, _ = np.polyfit(x, y, 2)
         if c2 > 0:
             grid.append(float(np.clip(round(-c1 / (2 * c2), 1), x[0], x[2])))
             scores.append(_lag_score(model, records, grid[-1]))
-    P = np.array(scores)  # (L, 3)
-    use = P[0] > 0
-    rel = np.mean(P[:, use] / P[0, use], axis=1) if use.any() else np.ones(len(grid))
+            rel = _relative(scores)
     best = int(np.argmin(rel))
     if rel[best] > 0.9:
         best = 0
@@ -352,6 +349,14 @@ def choose_temp_lag(model, records, reference_rate=None, grid_s=TEMP_LAG_GRID_S)
     return chosen
 
 
+def _relative(scores):
+    """Mean over the axes of each lag's misfit power relative to the first lag's (no lag), (L,); an axis with no
+    misfit at no lag does not count."""
+    P = np.array(scores)  # (L, 3)
+    use = P[0] > 0
+    return np.mean(P[:, use] / P[0, use], axis=1) if use.any() else np.ones(P.shape[0])
+
+
 def _lag_score(model, records, lag, n_basis=8):
     """Held-out misfit power per axis, (3,) (rad/s)², of a fixed basis in the temperature lagged by ``lag``: the
     sum of the squared held-out 120 s means (see :func:`choose_temp_lag`)."""
@@ -361,9 +366,8 @@ def _lag_score(model, records, lag, n_basis=8):
     X = np.vstack([d[0] for d in data])
     lo, hi = X[:, 0].min(), X[:, 0].max()
     x = 2.0 * (X[:, 0] - lo) / max(hi - lo, 1e-9) - 1.0
-    c = np.linspace(-1.0, 1.0, n_basis)
-    w = 2.0 / (n_basis - 1)
-    cols = [np.exp(-0.5 * ((x[:, None] - c[None, :]) / w) ** 2), x[:, None]]
+    centres = np.linspace(-1.0, 1.0, n_basis)[:, None]
+    cols = [gaussian_design(x[:, None], centres, np.full(n_basis, 2.0 / (n_basis - 1))), x[:, None]]
     if X.shape[1] > 1:
         cols.append((X[:, 1] / max(np.abs(X[:, 1]).max(), 1e-12))[:, None])
     run = np.concatenate([np.full(len(d[2]), i) for i, d in enumerate(data)])
