@@ -15,8 +15,12 @@ import numpy as np
 from numba import njit
 
 from insthermal import earth
+from insthermal.diagnostics import SMALL_ANGLE_SIGMA
+from insthermal.rotation import quat_to_dcm_1, rotvec_to_quat_s
 
-__all__ = ["error_dynamics"]
+__all__ = ["error_dynamics", "at_rest", "rest_corrected"]
+
+_REST_TILT_VAR = SMALL_ANGLE_SIGMA**2  # at_rest: the tilt variance under which a still epoch is linearised at rest
 
 
 # the off-diagonal gyro misalignment states, in order: (row, column) of M in δω = M·ω
@@ -99,6 +103,93 @@ def _dynamics_into(F, C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat,
             for i in range(3):
                 F[6 + i, ima + k] = C_nb[i, r] * omega_b[c]
     return F
+
+
+@njit(cache=True)
+def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out):
+    """The specific force and attitude the error dynamics take over an epoch the aiding may say is still.
+
+    Parameters
+    ----------
+    still : bool
+        The aiding says the unit is still over the epoch (a ZUPT at it).
+    first : bool
+        The unit finds north by gyrocompassing: take the still span's first attitude
+        (``NavConfig.rest_first_estimate``).
+    P : ndarray, shape (n, n)
+        The covariance before the epoch (its tilt states 6–7 decide whether the tilt is small).
+    C_nb : ndarray, shape (3, 3)
+        The epoch's mean estimated attitude.
+    f_n : ndarray, shape (3,)
+        The epoch's mean specific force, NED, m/s²; replaced in place by the gravity reaction (0, 0, −g) at a
+        still epoch whose tilt σ is under the small-angle limit (3°).
+    lat, h : float
+        Position, rad and m (for g).
+    R, rest : ndarray, shape (3, 3) and (1,) integer
+        The still span's corrections so far (:func:`rest_corrected`) and whether a span is open: the run's state,
+        carried from epoch to epoch.
+    out : ndarray, shape (3, 3)
+        Written with Rᵀ·C_nb where that is the attitude taken.
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        The attitude F takes: ``out``, or ``C_nb`` itself.
+
+    Notes
+    -----
+    Still, the true specific force is the gravity reaction, and the attitude changes only as the gyros say. The
+    epoch's mean specific force differs from it by the accelerometers' noise and the tilt error, and the estimated
+    attitude from the still span's first by the filter's own corrections. Taken as they are, both give the filter
+    heading information a still unit does not have: the noise couples the heading into the velocity error
+    (−[f×]ψ) as a manoeuvre would, and each heading correction turns the mapping of the body-frame biases (C_nb) as
+    if the body had turned. A still tactical unit told its heading to 5° was told it to 2.3° after an hour, where
+    its gyrocompass allows 3.5°; self-aligned through the chamber cycle (heading σ 8.5°) its attitude ANEES
+    averaged 14.6 where 3 is expected.
+
+    So F takes the gravity reaction and, with ``first``, the attitude without the span's corrections, Rᵀ·C_nb (a
+    first-estimate Jacobian, Huang, Mourikis & Roumeliotis 2010: the still unit's unobservable heading–east-bias
+    direction stays unobservable). Both differ from the epoch's values by second-order terms while the errors are
+    small. A unit levelled anew after a fast motion, its tilt tens of degrees uncertain, keeps the Jacobian at its
+    estimate until its tilt is small. The first attitude is for a unit that gyrocompasses: a consumer MEMS, whose
+    still spans hold no heading and whose bias is degrees per second, levelled to 2.5σ of its truth with it against
+    1.2σ without.
+    """
+    if not still or max(P[6, 6], P[7, 7]) > _REST_TILT_VAR:
+        rest[0] = 0
+        return C_nb
+    f_n[0] = 0.0
+    f_n[1] = 0.0
+    f_n[2] = -earth.gravity(lat, h)
+    if not first:
+        return C_nb
+    if rest[0] == 0:
+        for i in range(3):
+            for j in range(3):
+                R[i, j] = 1.0 if i == j else 0.0
+        rest[0] = 1
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = R[0, i] * C_nb[0, j] + R[1, i] * C_nb[1, j] + R[2, i] * C_nb[2, j]
+    return out
+
+
+@njit(cache=True)
+def rest_corrected(R, rest, psi0, psi1, psi2):
+    """After a closed-loop correction C ← exp(−[ψ×])·C at a still epoch: R ← exp(−[ψ×])·R (see :func:`at_rest`).
+
+    Parameters
+    ----------
+    R, rest : ndarray, shape (3, 3) and (1,) integer
+        The still span's corrections and whether a span is open; R is updated in place inside a span only.
+    psi0, psi1, psi2 : float
+        The correction's attitude error ψ (N, E, D), rad.
+    """
+    if rest[0] == 0:
+        return
+    q = np.empty(4)
+    q[0], q[1], q[2], q[3] = rotvec_to_quat_s(-psi0, -psi1, -psi2)
+    R[:, :] = quat_to_dcm_1(q) @ R
 
 
 @njit(cache=True)

@@ -19,7 +19,7 @@ from numba import njit
 
 from insthermal import earth
 from insthermal.ekf import _correct_nav, _reported, _reported_accel_var, _reported_bias_cov
-from insthermal.errordynamics import _transition_into
+from insthermal.errordynamics import _transition_into, at_rest, rest_corrected
 from insthermal.interrupts import uninterrupted
 from insthermal.kalman import _kf_predict_diag, _qd_diag, _update_into
 from insthermal.rotation import quat_to_dcm_1, skew_1
@@ -29,6 +29,7 @@ __all__ = ["KIND_CODES", "run_epochs", "measurements", "run_block", "write_logs"
 
 KIND_CODES = {"position": 0, "velocity": 1, "zupt": 2, "nhc": 3}
 """The aiding kinds the compiled loop builds measurements for (:attr:`Measurement.kind`)."""
+_ZUPT = KIND_CODES["zupt"]
 
 
 @njit(cache=True)
@@ -85,7 +86,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                codes, idx, t_meas, val, sig,
                post, sigo, P_att, P_bg, b_est, a_est, sf_est, ma_est, nis, nis_dof, q_open, q_acc,
                inn_o, nis_o, skip_o, epoch_o, dof_o, store_prior, prior_state, prior_P, prior_b,
-               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc, ib, irc, rate_ep, grc):
+               smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc, ib, irc, rate_ep, grc,
+               first, c_rest, rest):
     """The filter over epochs ``e0 … e0 + E − 1`` (rows ``j0[i] … j1[i]`` of the block's increments).
 
     ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma``, ``atc`` (the accelerometer temperature
@@ -112,6 +114,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     d_buf, v_buf = np.empty((cmax, 3)), np.empty((cmax, 3))
     elapsed = 0.0
     C2, f3, w3, vn, pb = np.empty((3, 3)), np.empty(3), np.zeros(3), np.empty(3), np.empty((3, 3))
+    Crest = np.empty((3, 3))
     gt = np.empty(3)
     abe = np.empty(3)
     qc = np.empty(n)
@@ -152,8 +155,12 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 for r in range(cnt):
                     acc += d[r, c]
                 w3[c] = acc / T
+        still = False
+        for q in range(nk):
+            still = still or (codes[q] == _ZUPT and idx[q, k] >= 0)
+        Cf = at_rest(still, first, P, C2, f3, s[0], s[2], c_rest, rest, Crest)  # a still epoch's F
         # _phi_qd's Φ and Q_d (one interval), Q_d folded into the predict's product (_kf_predict_diag)
-        _transition_into(Phi, PhiT, Fd, F2, C2, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
+        _transition_into(Phi, PhiT, Fd, F2, Cf, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
                          irc, rate_ep[k])
         for c in range(n):
             hq[c] = 0.5 * T * qc[c]
@@ -197,6 +204,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             Pu_o[k] = P
             x_o[k, :] = x
         if had:
+            rest_corrected(c_rest, rest, x[6], x[7], x[8])
             _correct_nav(s, x)
             _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc)
             x[:] = 0.0
@@ -349,7 +357,8 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
             st.P_bg, st.b_est, st.a_est, st.sf_est, st.ma_est if st.ma_est is not None else np.zeros((0, 6)), st.nis,
             st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
             bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0], st.dT,
-            ekf.i_accel_tc, atc, ekf.i_instability, ekf.i_rate_coeff, st.rate, grc)
+            ekf.i_accel_tc, atc, ekf.i_instability, ekf.i_rate_coeff, st.rate, grc, bool(cfg.rest_first_estimate),
+            run["c_rest"], run["rest"])
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
     ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_, ekf.accel_tc_ = gb, ab, sf, ma, atc
     ekf.gyro_rate_coeff_ = grc

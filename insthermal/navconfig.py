@@ -56,6 +56,10 @@ class NavConfig:
         Default: a filter runs when there is aiding.
     store_prior : bool
         Keep the state and covariance just before every update (for consistency tests).
+    rest_first_estimate : bool
+        At a still epoch (a ZUPT) the error dynamics take the still span's first attitude, without the filter's
+        corrections since (:func:`insthermal.errordynamics.at_rest`): for a unit that finds north by
+        gyrocompassing (:func:`insthermal.tuning.nav_config` sets it from the gyro bias σ).
     engine : {'compiled', 'filterpy'}
         Who runs the filter's predict and update: the compiled twin (default) or filterpy's
         ``ExtendedKalmanFilter``, the engine of record (:class:`insthermal.ekf.ResidualBiasEKF`).
@@ -128,6 +132,7 @@ class NavConfig:
     align_max_accel_mps2: float = 0.1
     init_heading: float | None = None
     engine: str = "compiled"
+    rest_first_estimate: bool = True
 
     def __post_init__(self):
         from insthermal.ekf import ENGINES
@@ -135,6 +140,8 @@ class NavConfig:
 
         if not isinstance(self.ekf, EKFConfig):
             raise TypeError(f"`ekf` must be an EKFConfig, got {type(self.ekf).__name__} {self.ekf!r:.60}")
+        if not isinstance(self.rest_first_estimate, bool | np.bool_):
+            raise TypeError(f"`rest_first_estimate` must be True or False, got {self.rest_first_estimate!r}")
         if self.engine not in ENGINES:
             raise ValueError(f"`engine` must be one of {', '.join(ENGINES)}, got {self.engine!r}")
         for k in ("store_prior", "smooth") + (("use_filter",) if self.use_filter is not None else ()):

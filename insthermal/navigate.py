@@ -35,6 +35,7 @@ from insthermal.diagnostics import (  # noqa: F401  (re-exported)
     _diagnose,
 )
 from insthermal.ekf import ResidualBiasEKF
+from insthermal.errordynamics import at_rest, rest_corrected
 from insthermal.model import ExtrapolationWarning
 from insthermal.navconfig import NavConfig
 from insthermal.records import NavRecord, temperature_rate
@@ -417,7 +418,7 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
     dt, t_s, m, ends, starts = record.dt, record.t_s, ep.m, ep.ends, ep.starts
     intervals = record.intervals()
     run = {"uniform": bool(np.all(intervals == dt)), "sums": np.zeros((int(cfg.covariance_substeps), 12)),
-           "out1": np.empty((1, 10)), "q_acc": np.zeros(6)}
+           "out1": np.empty((1, 10)), "q_acc": np.zeros(6), "c_rest": np.zeros((3, 3)), "rest": np.zeros(1, np.int64)}
     block = max(int(cfg.block_s / dt), m)
     e0, K = 0, ep.K
     from insthermal import fastloop
@@ -510,9 +511,12 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     if ekf.rotates:
         w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
             / (cnts[:, None] * dt)
-    ekf.propagate(cnt * dt, (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt),
-                  s[0], s[2], s[3:6], extra, omega_ib_b=w_b, extra_accel_bias_psd=extra_a,
-                  extra_attitude_psd=extra_att, temp_offset_c=st.dT[k], temp_rate_cps=st.rate[k])
+    C, f_n, zu = (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt), st.at_epoch
+    C = np.array([at_rest("zupt" in zu and zu["zupt"][k] >= 0, cfg.rest_first_estimate, ekf.P, C[i], f_n[i], s[0],
+                          s[2], run["c_rest"], run["rest"], np.empty((3, 3))) for i in range(S_used)])  # at_rest
+    ekf.propagate(cnt * dt, C, f_n, s[0], s[2], s[3:6], extra,
+                  omega_ib_b=w_b, extra_accel_bias_psd=extra_a, extra_attitude_psd=extra_att, temp_offset_c=st.dT[k],
+                  temp_rate_cps=st.rate[k])
     if cfg.smooth:
         st.Phi[k] = ekf.kf.F
         st.Pp[k] = ekf.P
@@ -521,6 +525,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
         st.Pu[k] = ekf.P
         st.x[k] = ekf.kf.x.reshape(-1)
     if had:
+        rest_corrected(run["c_rest"], run["rest"], *ekf.kf.x[6:9, 0])
         ekf.correct(s)
     if cfg.smooth:
         st.B[k] = ekf.gyro_bias_at(st.rate[k])

@@ -398,6 +398,8 @@ def config_from_values(v, ekf, **nav_kw):
     sfm = v.get("gyro_sf_misalignment")
     if sfm is not None and not (isinstance(sfm, int | float) and math.isfinite(sfm) and 0 <= sfm <= 1e6):
         raise ValueError(f"--gyro-sf-misalignment must be a number of ppm in [0, 1e6], got {sfm!r}")
+    llh = nav_kw.get("init_llh")
+    lat = math.radians(40.0) if llh is None else float(llh[0])
     # NavConfig's bounds, said in the options' units
     return NavConfig(ekf=ekf,
                      gyro_bias_temp_coeff=_coeffs(v.get("gyro_temp_coeff"), "--gyro-temp-coeff", DPH_TO_RPS,
@@ -415,7 +417,9 @@ def config_from_values(v, ekf, **nav_kw):
                      temp_coeff_tau_s=_walk_tau(_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
                                                 "--temp-coeff-tau-s"),
                      gyro_sf_misalignment=None if sfm is None else sfm * 1e-6,
-                     rotation_tau_s=_tau_or_auto(v["rotation_tau_s"], "--rotation-tau-s"), **nav_kw)
+                     rotation_tau_s=_tau_or_auto(v["rotation_tau_s"], "--rotation-tau-s"),
+                     # still spans keep their first attitude where they hold a heading: a unit that gyrocompasses
+                     rest_first_estimate=alignment_sigmas_deg(v, lat)[1] <= GYROCOMPASS_LIMIT_DEG, **nav_kw)
 
 
 def alignment_sigmas_deg(v, lat_rad):

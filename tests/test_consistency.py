@@ -119,19 +119,25 @@ def test_chamber_cycle_tuned_from_the_datasheet_and_the_model_is_never_over_conf
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 
-def test_tactical_chamber_cycle_with_zupt_is_consistent():
+@pytest.mark.parametrize("start", ["given", "aligned"])
+def test_tactical_chamber_cycle_with_zupt_is_consistent(start):
     """A tactical-grade unit (1 °/h turn-on, 0.5 °/h instability, 500 ppm) through 2 h of the chamber cycle
     (−20 → +60 °C ambient at 1 °C/min, sensor up to 69 °C), ZUPT at 1 Hz, the RBF from a 4 h chamber cycle, tuned
-    as a user is (from the datasheet and the model file).
+    as a user is (from the datasheet and the model file), started at the truth's attitude or aligned by the
+    navigator itself (gyrocompassing: heading σ 8.5°).
 
     The model takes the temperature through the lag its fit measured (``fit --temp-lag-s auto``, 360–390 s): the
     sensor on the housing leads the coil by τ·dT/dt, 6 °C on a 1 °C/min ramp, and a model of the reading itself
     left a misfit that moved at each ramp's end while the reading stood still. Without the lag the attitude was
-    under its bound on 89 % of the epochs and the bias on 93 %; with it 98 % / 99 %, largest RMS(e/σ) 1.16 (the
-    heading; ``benchmarks/spec_consistency.py``).
+    under its bound on 89 % of the epochs and the bias on 93 %. At a still epoch the error dynamics take the
+    gravity reaction for the specific force (``errordynamics.at_rest``): with the epoch's mean, whose noise they
+    read as a manoeuvre, the filter took heading information the unit does not have, and the self-aligned start was
+    under its bound on 1 % of the epochs (ANEES 14.6, heading RMS(e/σ) 2.9), the given start on 98 % / 99 %
+    (``benchmarks/spec_consistency.py``).
     """
+    over = ("imu.grade=tactical",) + (("ekf.initial_attitude=aligned",) if start == "aligned" else ())
     anees_a, anees_b, anis, rz_a, rz_b = _campaign("thermal_chamber.toml", "rbf+ekf", 7200.0, 10.0, 14400.0,
-                                                   over=("imu.grade=tactical",))
+                                                   over=over)
     _never_over_confident(anees_a, anees_b, anis, rz_a, rz_b)
 
 

@@ -170,6 +170,31 @@ def test_a_self_aligned_start_stays_honest_through_a_turn():
     assert np.all((mean_z2 > lo) & (mean_z2 < hi)), mean_z2
 
 
+def test_a_still_unit_is_told_no_more_heading_than_its_gyrocompass_gives():
+    """Still, the heading is seen only with the east gyro bias (the east tilt drifts at Ω cos L·ψ_D + ε_E): from a
+    told heading σ_h and an east bias σ_ε the filter can know it to 1/√(1/σ_h² + (Ω cos L/σ_ε)²) at best, however
+    long the ZUPTs go on. A tactical unit (1 °/h turn-on) told its heading to 5°: 211.6′. Its F had taken the epoch's
+    mean specific force, whose noise couples the heading into the velocity error as a manoeuvre would, and told it
+    141′ after an hour (self-aligned through the chamber cycle it then reached attitude ANEES 14.6). At a still
+    epoch F takes the gravity reaction (``errordynamics.at_rest``): the bound holds, and the σ is no
+    more than the instability and the ARW add to it."""
+    from insthermal.tuning import nav_config
+
+    traj = tj.static(3600.0, 10, 40.0)
+    rec, truth = _record(traj, ImuErrorModel(get_preset("tactical"), seed=1, noise=True, thermal=False))
+    cfg = nav_config("tactical-fog", rec, heading_sigma_deg=5.0, **_init(traj))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", NavigationWarning)
+        sol = navigate(rec, make_aiding(traj, truth, "zupt", 0.01, 3), None, cfg)
+    om = earth.OMEGA_IE * math.cos(math.radians(40.0))
+    s_h, s_e = math.radians(5.0), cfg.ekf.gyro_bias_sigma[1] / om
+    bound = 1.0 / math.sqrt(1.0 / s_h**2 + 1.0 / s_e**2)
+    head = np.sqrt(sol.P_att[:, 2, 2])
+    late = sol.t_s > 600.0
+    assert np.all(head[late] > 0.99 * bound), (head[late].min() / ARCMIN, bound / ARCMIN)
+    assert head[-1] < 1.06 * bound, (head[-1] / ARCMIN, bound / ARCMIN)
+
+
 def test_alignment_refuses_a_moving_unit():
     traj = tj.manoeuvre(tj.LAND_VEHICLE, 400.0, 10, 40.0)
     rec, _ = _record(traj, ImuErrorModel(get_preset("navigation"), seed=1, noise=False, thermal=False))
