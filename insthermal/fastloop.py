@@ -323,7 +323,8 @@ def measurements(ep, ekf, st, cfg):
 
 def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf, st, hold, run, fast):
     """Epochs e0 … e1 − 1 of a block in one compiled call (:func:`run_epochs`)."""
-    from insthermal.navigate import _epoch_means, _thermal_psds
+    from insthermal.navigate import _thermal_psds
+    from insthermal.runlength import _epoch_means
 
     starts, ends, dt = ep.starts[e0:e1], ep.ends[e0:e1], record.dt
     counts = ends - starts

@@ -43,11 +43,12 @@ from insthermal.rotation import euler_to_quat
 from insthermal.runlength import (  # noqa: F401  (re-exported: the tests and older code import them from here)
     ROTATION_RATE_THRESHOLD,
     TEMPERATURE_RATE_THRESHOLD,
+    _epoch_means,
     _longest_rotation_s,
     _longest_run_s,
     _longest_temperature_run_s,
 )
-from insthermal.smoother import _SmootherSpill, rts_smooth
+from insthermal.smoother import _smooth_run, _SmootherSpill, rts_smooth  # noqa: F401  (rts_smooth re-exported)
 from insthermal.solution import _DOF, _STATE_NAMES, NavSolution, UpdateLog  # noqa: F401  (re-exported)
 from insthermal.strapdown import NavState, _mechanize_kernel
 
@@ -100,13 +101,6 @@ def _event_epochs(a, t_s, t0, dt, name):
         raise ValueError(f"{a.name}: no {a.kind} aiding inside the record's span ({t0:.3f}–{t_s[-1]:.3f} s); "
                          f"the aiding spans {t[0]:.3f}–{t[-1]:.3f} s")
     return ends
-
-
-def _epoch_means(rows, counts):
-    """Means of consecutive runs of rows: ``rows`` (R, d) split into epochs of ``counts`` (E,) rows → (E, d)."""
-    idx = np.repeat(np.arange(counts.size), counts)
-    return np.column_stack([np.bincount(idx, weights=rows[:, i], minlength=counts.size) for i in
-                            range(rows.shape[1])]) / counts[:, None]
 
 
 def _align(record, model, rate, llh0, cfg, info):
@@ -185,7 +179,7 @@ def navigate(record: NavRecord, aiding=None, model=None, config: NavConfig | Non
     sol = _solution(record, ep, ekf, st, info)
     _check_physical(sol, record.name)
     if cfg.smooth and use_filter:
-        _smooth(sol, record, th, ep, ekf, st)
+        _smooth_run(sol, record, th, ep, ekf, st)
     if use_filter:
         # what the coefficient priors let the biases move by at each epoch, (σ_κ·ΔT)² and (σ_κr·Ṫ)², joins the
         # covering noise accumulated so far (the run's own array: nothing else reads it)
@@ -630,26 +624,3 @@ def _solution(record, ep, ekf, st, info):
                        accel_bias=st.a_est, gyro_sf=st.sf_est, sigma=sig, P_att=st.P_att, P_gyro_bias=st.P_bg,
                        nis=st.nis, nis_dof=st.nis_dof, updates=updates, prior_state=st.prior_state,
                        prior_P=st.prior_P, prior_gyro_bias=st.prior_b, info=info, gyro_misalignment=st.ma_est)
-
-
-def _smooth(sol, record, th, ep, ekf, st):
-    """The Rauch–Tung–Striebel pass over the stored transitions: :attr:`NavSolution.smoothed`."""
-    T_ep = rate_ep = None
-    if record.temp_c is not None:
-        r_full = temperature_rate(record.t_s, record.temp_c) if th.rate is None else th.rate
-        T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ep.ends - ep.starts).T
-    try:
-        # the smoothed covariance takes the place of the filtered one (read before it is overwritten)
-        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu, second_bias=ekf.i_instability,
-                            rate_coeff=ekf.i_rate_coeff, rate=st.rate)
-        Pb = np.stack([ekf.bias_cov(p, r) for p, r in zip(Ps, st.rate, strict=True)]) \
-            if ekf.i_instability >= 0 or ekf.i_rate_coeff >= 0 else \
-            Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
-        sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
-        sd[:, 9:12] = np.sqrt(np.diagonal(Pb, axis1=1, axis2=2))
-    finally:
-        if st.spill is not None:
-            st.spill.close()
-    object.__setattr__(sol, "smoothed", {"gyro_bias": st.f_mean + bs, "sigma": sd, "P_gyro_bias": Pb,
-                                         "temp_c": T_ep, "temp_rate_cps": rate_ep})
-

@@ -51,3 +51,10 @@ def _longest_temperature_run_s(t_s, rate, threshold=TEMPERATURE_RATE_THRESHOLD):
     # each slow sample takes the sign of the last fast one (0 before the first)
     filled = sg[np.maximum.accumulate(np.where(sg != 0, np.arange(sg.size), 0))]
     return _longest_run_s(np.abs(rate), w, filled)
+
+
+def _epoch_means(rows, counts):
+    """Means of consecutive runs of rows: ``rows`` (R, d) split into epochs of ``counts`` (E,) rows → (E, d)."""
+    idx = np.repeat(np.arange(counts.size), counts)
+    return np.column_stack([np.bincount(idx, weights=rows[:, i], minlength=counts.size) for i in
+                            range(rows.shape[1])]) / counts[:, None]

@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from insthermal.records import temperature_rate
+from insthermal.runlength import _epoch_means
+
 __all__ = ["rts_smooth"]
 
 
@@ -89,3 +92,27 @@ def rts_smooth(Phi, P_prior, P_post, x_upd, bias_post, out=None, second_bias=-1,
     if rate_coeff >= 0:
         b = b + np.asarray(rate, dtype=float)[:, None] * xs[:, rate_coeff:rate_coeff + 3]
     return bias_post + b, Ps
+
+
+def _smooth_run(sol, record, th, ep, ekf, st):
+    """The Rauch–Tung–Striebel pass over a navigate run's stored transitions (:func:`rts_smooth`), written into
+    :attr:`NavSolution.smoothed`; ``record``, ``th``, ``ep``, ``ekf``, ``st`` are the run's record, thermal input,
+    epochs, filter and store."""
+    T_ep = rate_ep = None
+    if record.temp_c is not None:
+        r_full = temperature_rate(record.t_s, record.temp_c) if th.rate is None else th.rate
+        T_ep, rate_ep = _epoch_means(np.column_stack([record.temp_c, r_full]), ep.ends - ep.starts).T
+    try:
+        # the smoothed covariance takes the place of the filtered one (read before it is overwritten)
+        bs, Ps = rts_smooth(st.Phi, st.Pp, st.Pu, st.x, st.B, out=st.Pu, second_bias=ekf.i_instability,
+                            rate_coeff=ekf.i_rate_coeff, rate=st.rate)
+        Pb = np.stack([ekf.bias_cov(p, r) for p, r in zip(Ps, st.rate, strict=True)]) \
+            if ekf.i_instability >= 0 or ekf.i_rate_coeff >= 0 else \
+            Ps[:, 9:12, 9:12] + np.diag(ekf.bias_instability_var)
+        sd = np.sqrt(np.diagonal(Ps, axis1=1, axis2=2))
+        sd[:, 9:12] = np.sqrt(np.diagonal(Pb, axis1=1, axis2=2))
+    finally:
+        if st.spill is not None:
+            st.spill.close()
+    object.__setattr__(sol, "smoothed", {"gyro_bias": st.f_mean + bs, "sigma": sd, "P_gyro_bias": Pb,
+                                         "temp_c": T_ep, "temp_rate_cps": rate_ep})
