@@ -175,12 +175,12 @@ def test_a_still_unit_is_told_no_more_heading_than_its_gyrocompass_gives():
     told heading σ_h and an east bias σ_ε the filter can know it to 1/√(1/σ_h² + (Ω cos L/σ_ε)²) at best, however
     long the ZUPTs go on. A tactical unit (1 °/h turn-on) told its heading to 5°: 211.6′. Its F had taken the epoch's
     mean specific force, whose noise couples the heading into the velocity error as a manoeuvre would, and told it
-    141′ after an hour (self-aligned through the chamber cycle it then reached attitude ANEES 14.6). At a still
+    138′ after an hour (self-aligned through the chamber cycle it then reached attitude ANEES 14.6). At a still
     epoch F takes the gravity reaction (``errordynamics.at_rest``): the bound holds, and the σ is no
     more than the instability and the ARW add to it."""
     from insthermal.tuning import nav_config
 
-    traj = tj.static(3600.0, 10, 40.0)
+    traj = tj.static(3600.0, 4, 40.0)
     rec, truth = _record(traj, ImuErrorModel(get_preset("tactical"), seed=1, noise=True, thermal=False))
     cfg = nav_config("tactical-fog", rec, heading_sigma_deg=5.0, **_init(traj))
     with warnings.catch_warnings():
