@@ -114,9 +114,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     d_buf, v_buf = np.empty((cmax, 3)), np.empty((cmax, 3))
     elapsed = 0.0
     C2, f3, w3, vn, pb = np.empty((3, 3)), np.empty(3), np.zeros(3), np.empty(3), np.empty((3, 3))
-    Crest = np.empty((3, 3))
-    gt = np.empty(3)
-    abe = np.empty(3)
+    gt, abe, Crest = np.empty(3), np.empty(3), np.empty((3, 3))
     qc = np.empty(n)
     hq = np.empty(n)
     for i in range(E):
@@ -155,10 +153,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 for r in range(cnt):
                     acc += d[r, c]
                 w3[c] = acc / T
-        still = False
-        for q in range(nk):
-            still = still or (codes[q] == _ZUPT and idx[q, k] >= 0)
-        Cf = at_rest(still, first, P, C2, f3, s[0], s[2], c_rest, rest, Crest)  # a still epoch's F
+        Cf = at_rest(_still(codes, idx, k), first, P, C2, f3, s[0], s[2], c_rest, rest, Crest)  # a still epoch's F
         # _phi_qd's Φ and Q_d (one interval), Q_d folded into the predict's product (_kf_predict_diag)
         _transition_into(Phi, PhiT, Fd, F2, Cf, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
                          irc, rate_ep[k])
@@ -216,6 +211,15 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     # the last epoch's Q_d (what the filter object keeps): its Φ, Φᵀ and ½Δt·Q_c are still in their buffers
     Qd = _qd_diag(Phi, PhiT, hq) if E else np.zeros((n, n))
     return x, P, Phi, Qd, elapsed
+
+
+@njit(cache=True)
+def _still(codes, idx, k):
+    """Whether epoch k carries a ZUPT (the aiding says the unit is still there)."""
+    for q in range(codes.shape[0]):
+        if codes[q] == _ZUPT and idx[q, k] >= 0:
+            return True
+    return False
 
 
 @njit(cache=True)
