@@ -5,7 +5,10 @@ the datasheet ``simulate --records`` writes, the model file and the record: what
 and with ``"scenario"`` (the simulator's rules, which read the unit's true thermal law). Per scenario and
 filter variant: the RMS attitude error (roll, pitch, yaw, arcmin), the RMS horizontal position error (m) and the
 RMS gyro-bias error (x, y, z, deg/h), each the RMS over the seeds of the per-run RMS, and the ratio
-specification / scenario of each (the same-run baseline). A ratio above 1 is the user path being worse.
+specification / scenario of each (the same-run baseline). A ratio above 1 is the user path being worse. With three
+seeds or more a last row gives the seeds' spread: the per-seed (paired) ratios' geometric mean and its 95 %
+interval (± 2 standard errors of the log-ratio). A change of accuracy is a change only where it leaves that interval:
+one batch of 8 seeds moves a ratio by ±20 % on the less observable axes (``docs/validation/consistency.md``).
 
 Run: ``python benchmarks/tuning_accuracy.py [--seeds 5] [--scenarios land_vehicle_gnss,...] [--rate-hz 100]``.
 """
@@ -49,6 +52,14 @@ def _rms(a):
     return np.sqrt(np.mean(np.asarray(a) ** 2, axis=0))
 
 
+def paired_ratio(a, b):
+    """Per-seed ratio a / b of (N,) or (N, 3) positive errors: its geometric mean and 95 % interval, each (3,) or
+    a number (the log-ratio's mean ± 2 standard errors over the N ≥ 2 seeds)."""
+    lr = np.log(np.asarray(a) / np.asarray(b))
+    m, se = lr.mean(axis=0), lr.std(axis=0, ddof=1) / np.sqrt(lr.shape[0])
+    return np.exp(m), np.exp(m - 2 * se), np.exp(m + 2 * se)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5)
@@ -71,6 +82,11 @@ def main():
             (a1, p1, b1), (a0, p0, b0) = rows["specification"], rows["scenario"]
             print(f"{name:22s} {v:8s} {'ratio':13s} {' / '.join(f'{x:7.2f}' for x in a1 / a0):>26s} "
                   f"{p1 / p0:8.2f} {' / '.join(f'{x:8.2f}' for x in b1 / b0):>28s}")
+            if a.seeds >= 3:
+                sp, sc = r["specification"][v], r["scenario"][v]
+                cells = [np.atleast_1d(*paired_ratio(sp[k], sc[k])) for k in ("att", "pos", "bias")]
+                print(f"{name:22s} {v:8s} {'paired 95 %':13s} " + " ".join(
+                    " / ".join(f"{m:.2f}({lo:.2f}-{hi:.2f})" for m, lo, hi in zip(*c, strict=True)) for c in cells))
         print(f"  ({a.seeds} seeds, {time.perf_counter() - t0:.0f} s)", flush=True)
 
 
