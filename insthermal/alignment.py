@@ -25,8 +25,7 @@ from insthermal.rotation import euler_to_dcm
 from insthermal.screening import is_positive_number
 
 __all__ = ["Alignment", "coarse_alignment", "AlignmentWarning", "find_still_window", "find_still_spans",
-           "start_at_window",
-           "static_thresholds"]
+           "start_at_window", "static_thresholds", "window_gyro_bias"]
 
 
 class AlignmentWarning(UserWarning):
@@ -53,6 +52,9 @@ class Alignment:
         over the window, per axis, over Ω cos L.
     tilt_noise_rad : float
         1σ of each tilt from the accelerometer noise seen in the window, per axis.
+    rate_noise_rad_s : ndarray, shape (3,)
+        1σ of ``omega_b`` per axis from the scatter of the window's 1 s means (the noise and whatever the unit does
+        in the window), rad/s.
     """
 
     rpy: np.ndarray
@@ -62,6 +64,7 @@ class Alignment:
     omega_b: np.ndarray
     heading_noise_rad: float
     tilt_noise_rad: float
+    rate_noise_rad_s: np.ndarray | None = None
 
 
 _STAMP_TOL_S = 1e-9  # s: far under any IMU interval, far over a time stamp's rounding
@@ -204,7 +207,7 @@ def window_rows(record, align_s=300.0, window_s=None):
 
 
 def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_rate_dev_dps=0.1,
-                     max_accel_dev_mps2=0.1, window_s=None, heading=None):
+                     max_accel_dev_mps2=0.1, window_s=None, heading=None, accel_bias_sigma_mps2=0.0):
     """Static coarse alignment over the first ``align_s`` seconds of a navigation record (or ``window_s``).
 
     Parameters
@@ -226,6 +229,10 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
         ``align_s`` seconds); :func:`find_still_window` finds one.
     heading : float, optional
         A known heading, rad (a unit whose gyros cannot see the earth rate): levelling only.
+    accel_bias_sigma_mps2 : float
+        The accelerometers' bias σ (the largest axis), m/s²: the mean specific force may differ from g by 5σ of
+        it (at least 5 % of g). A consumer unit's 40 mg σ reads 1 g ± 4 % at 1σ, and a fixed 5 % refused a
+        quarter of such units; a wrong unit (g for m/s², ft/s²) is off by a factor of 3 or more.
 
     Returns
     -------
@@ -271,9 +278,11 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
     sf = fb.std(axis=0, ddof=1) / math.sqrt(nb)
     g = earth.gravity(float(lat), float(h))
     fn = float(np.linalg.norm(f))
-    if abs(fn - g) > 0.05 * g:
+    tol = max(0.05 * g, 5.0 * float(accel_bias_sigma_mps2))
+    if abs(fn - g) > tol:
         raise ValueError(f"{record.name}: mean specific force in the alignment window is {fn:.4g} m/s², not about "
-                         f"1 g ({g:.4g} m/s²): check --accel-unit or the accelerometer columns")
+                         f"1 g ({g:.4g} m/s² ± {tol:.2g}, 5σ of the accelerometer bias or 5 %): check --accel-unit or "
+                         "the accelerometer columns")
     roll = math.atan2(-f[1], -f[2])
     pitch = math.atan2(f[0], math.hypot(f[1], f[2]))
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
@@ -292,7 +301,7 @@ def coarse_alignment(record, lat, h=0.0, align_s=300.0, thermal_bias=None, max_r
                      # per axis: the heading error is the east rate's noise over Ω cos L, each tilt one horizontal
                      # accelerometer's over g (the RMS of the two horizontal axes; their norm had been √2 too much)
                      heading_noise_rad=float(math.sqrt(0.5 * (sw[0] ** 2 + sw[1] ** 2)) / om_h),
-                     tilt_noise_rad=float(math.sqrt(0.5 * (sf[0] ** 2 + sf[1] ** 2)) / g))
+                     tilt_noise_rad=float(math.sqrt(0.5 * (sf[0] ** 2 + sf[1] ** 2)) / g), rate_noise_rad_s=sw)
 
 
 def initial_attitude_sigma(al, bias_sigma_rad, heading_given=False):
@@ -321,7 +330,7 @@ def initial_attitude_sigma(al, bias_sigma_rad, heading_given=False):
     return np.minimum(np.hypot(np.asarray(bias_sigma_rad, dtype=float), noise), math.pi)
 
 
-def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reprocessed=False, floor_rad=1e-7):
+def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reprocessed=False, floor_rad=1e-7, h=0.0):
     """The filter's initial covariance after a static self-alignment: the attitude error correlated with the bias
     states that made it.
 
@@ -353,15 +362,25 @@ def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reproc
         variance after its 60 s window; three times leaves 10 % of it).
     floor_rad : float
         Least independent σ per attitude axis (keeps P positive definite).
+    h : float
+        Height, m (for normal gravity).
 
     Returns
     -------
     ndarray, shape (n, n)
+
+    Notes
+    -----
+    The tie divides by −g, the vertical specific force the still epochs' error dynamics take
+    (:func:`insthermal.errordynamics.at_rest`), not by the window's measured one: with a consumer unit's vertical
+    accelerometer bias (0.5 m/s², 5 % of g) the two differed by 5 %, and the ZUPTs read that 5 % of the horizontal
+    bias the tie hides as information on it (12 parked seeds: tilt (e/σ)² 5.7 → 5.1 by this alone; the rest was the
+    Jacobian's attitude, :func:`insthermal.errordynamics.at_rest`).
     """
     P = np.array(P, dtype=float)
     n = P.shape[0]
     C = np.asarray(al.C_nb, dtype=float)
-    f_d = float((C @ np.asarray(al.f_b, dtype=float))[2])  # about −g
+    f_d = -earth.gravity(float(lat), float(h))
     J = np.zeros((3, n))
     J[0, 12:15] = C[1] / f_d
     J[1, 12:15] = -C[0] / f_d
@@ -386,6 +405,67 @@ def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reproc
     P[:, 6:9] = cross.T
     P[6:9, 6:9] = corr + np.diag(rest)
     return P
+
+
+def window_gyro_bias(P, al, lat, arw, i_instability=-1, instability_var=None, reprocessed=False):
+    """What a still window tells a unit that cannot gyrocompass about its gyro bias, as a filter update.
+
+    Still, the gyros measure the earth rate and their bias: with the heading given (the earth rate is in the noise
+    of such a unit), the window's mean compensated rate less the earth rate at the aligned attitude is a
+    measurement of the residual bias, z = ω̄_b − C_nbᵀ·ω_ie^n, whose error is the window's noise (the scatter of its
+    1 s means over their number, at least ARW²/T: the noise and whatever the unit does) and the earth rate's share
+    of the attitude's σ (Ω_ie·σ_ψ). A consumer unit's turn-on bias of degrees per second drops to hundredths, the
+    vertical one among them, which no aiding of a still unit sees (its heading otherwise drifts by the turn-on σ
+    per second). This is what a MEMS AHRS's "gyro offset at rest" does, with its σ.
+
+    Parameters
+    ----------
+    P : ndarray, shape (n, n)
+        The filter's initial covariance (states as :class:`insthermal.ekf.ResidualBiasEKF`).
+    al : Alignment
+    lat : float
+        Latitude, rad.
+    arw : float
+        Angle random walk, rad/√s.
+    i_instability : int
+        First of the gyro instability states (the measured bias is their sum with the residual state), or −1.
+    instability_var : array_like, shape (3,), optional
+        Where the instability is not a state: its variance, which the measurement then carries, rad²/s².
+    reprocessed : bool
+        The filter sees the window's data again through its aiding (ZUPTs in it): the noise part is told three times
+        wider, as :func:`aligned_covariance` tells the attitude's.
+
+    Returns
+    -------
+    x : ndarray, shape (n,)
+        The error-state estimate (to be fed back: its bias rows hold the window's bias), rad/s in the bias rows.
+    P : ndarray, shape (n, n)
+        The covariance after the update (Joseph form).
+    z, R : ndarray, shape (3,) and (3, 3)
+        The measurement and its covariance, rad/s and rad²/s².
+    """
+    P = np.asarray(P, dtype=float)
+    n = P.shape[0]
+    C = np.asarray(al.C_nb, dtype=float)
+    w_n = earth.OMEGA_IE * np.array([math.cos(lat), 0.0, -math.sin(lat)])
+    z = np.asarray(al.omega_b, dtype=float) - C.T @ w_n
+    span = float(al.span_s[1] - al.span_s[0])
+    sw = np.zeros(3) if al.rate_noise_rad_s is None else np.asarray(al.rate_noise_rad_s, dtype=float)
+    noise = np.maximum(sw**2, arw**2 / span) * (9.0 if reprocessed else 1.0)
+    att = float(np.sqrt(np.max(np.diag(P)[6:9])))
+    r = noise + (earth.OMEGA_IE * min(att, math.pi)) ** 2
+    if instability_var is not None and i_instability < 0:
+        r = r + np.asarray(instability_var, dtype=float)
+    R = np.diag(r)
+    H = np.zeros((3, n))
+    H[:, 9:12] = np.eye(3)
+    if i_instability >= 0:
+        H[:, i_instability:i_instability + 3] = np.eye(3)
+    PHt = P @ H.T
+    K = np.linalg.solve(H @ PHt + R, PHt.T).T
+    IKH = np.eye(n) - K @ H
+    P1 = IKH @ P @ IKH.T + K @ R @ K.T
+    return K @ z, 0.5 * (P1 + P1.T), z, R
 
 
 def start_at_window(record, aids, model, cfg, info):

@@ -106,7 +106,7 @@ def _dynamics_into(F, C_nb, f_n, lat, h, v_n, gm_rate, omega_b, n, sf, ima, iat,
 
 
 @njit(cache=True)
-def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out):
+def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out, turn_rad=0.0, turn_max_rad=-1.0):
     """The specific force and attitude the error dynamics take over an epoch the aiding may say is still.
 
     Parameters
@@ -126,15 +126,20 @@ def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out):
     lat, h : float
         Position, rad and m (for g).
     R, rest : ndarray, shape (3, 3) and (1,) integer
-        The still span's corrections so far (:func:`rest_corrected`) and whether a span is open: the run's state,
-        carried from epoch to epoch.
+        The still span's corrections so far (:func:`rest_corrected`), or for a unit that cannot gyrocompass its
+        first attitude, and whether a span is open (0; 1 correcting, 2 holding): the run's state, carried from
+        epoch to epoch.
     out : ndarray, shape (3, 3)
         Written with Rᵀ·C_nb where that is the attitude taken.
+    turn_rad, turn_max_rad : float
+        For a unit that cannot gyrocompass (not ``first``): the epoch's compensated rotation ‖Σ Δθ‖, rad, and the
+        most a still unit turns in it (the static test's rate limit times the epoch). While it turns less, F
+        holds the span's first attitude; ``turn_max_rad`` < 0 never holds.
 
     Returns
     -------
     ndarray, shape (3, 3)
-        The attitude F takes: ``out``, or ``C_nb`` itself.
+        The attitude F takes: ``out``, ``R`` (held), or ``C_nb`` itself.
 
     Notes
     -----
@@ -154,6 +159,14 @@ def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out):
     estimate until its tilt is small. The first attitude is for a unit that gyrocompasses: a consumer MEMS, whose
     still spans hold no heading and whose bias is degrees per second, levelled to 2.5σ of its truth with it against
     1.2σ without.
+
+    Such a unit's tilt is the one the still span cannot tell from the accelerometer bias (ψ = b/g, 2.3° for a 40 mg
+    bias), and each tilt correction the ZUPTs make turns the bias mapping as the heading corrections did: parked,
+    its tilt σ fell to a third of b/g in a minute while the error stayed (12 seeds of a consumer unit: tilt
+    (e/σ)² 5.1 / 4.1). So while it does not turn (``turn_rad`` ≤ ``turn_max_rad``), F holds the span's first
+    attitude (0.87 / 0.60, tilt σ kept). The corrected form above ran away on this unit (its estimate left by
+    degrees a second after 30 s), and a unit that turns while still (a turntable, a foot in its stance) keeps the
+    Jacobian at its estimate.
     """
     if not still or max(P[6, 6], P[7, 7]) > _REST_TILT_VAR:
         rest[0] = 0
@@ -162,8 +175,16 @@ def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out):
     f_n[1] = 0.0
     f_n[2] = -earth.gravity(lat, h)
     if not first:
-        return C_nb
-    if rest[0] == 0:
+        if turn_max_rad < 0.0 or turn_rad > turn_max_rad:
+            rest[0] = 0
+            return C_nb
+        if rest[0] != 2:
+            for i in range(3):
+                for j in range(3):
+                    R[i, j] = C_nb[i, j]
+            rest[0] = 2
+        return R
+    if rest[0] != 1:
         for i in range(3):
             for j in range(3):
                 R[i, j] = 1.0 if i == j else 0.0
@@ -185,7 +206,7 @@ def rest_corrected(R, rest, psi0, psi1, psi2):
     psi0, psi1, psi2 : float
         The correction's attitude error ψ (N, E, D), rad.
     """
-    if rest[0] == 0:
+    if rest[0] != 1:  # no span open, or a held attitude (at_rest)
         return
     q = np.empty(4)
     q[0], q[1], q[2], q[3] = rotvec_to_quat_s(-psi0, -psi1, -psi2)

@@ -87,7 +87,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                post, sigo, P_att, P_bg, b_est, a_est, sf_est, ma_est, nis, nis_dof, q_open, q_acc,
                inn_o, nis_o, skip_o, epoch_o, dof_o, store_prior, prior_state, prior_P, prior_b,
                smooth, Phi_o, Pp_o, Pu_o, x_o, B_o, e0, out1, sums, dT_ep, iat, atc, ib, irc, rate_ep, grc,
-               first, c_rest, rest):
+               first, c_rest, rest, hold_rate, c_acc):
     """The filter over epochs ``e0 … e0 + E − 1`` (rows ``j0[i] … j1[i]`` of the block's increments).
 
     ``s`` (16,), ``x`` (n,), ``P`` (n, n), ``gb``, ``ab``, ``sf``, ``ma``, ``atc`` (the accelerometer temperature
@@ -135,11 +135,12 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             for r in range(cnt):
                 L += math.sqrt(d[r, 0] ** 2 + d[r, 1] ** 2 + d[r, 2] ** 2)
             qc[6:9] += (c_att * L) ** 2 * tau_rot / (T * T)
+        qa = _accel_turn(d, v, cnt, c_acc) * tau_rot / T**4 if c_acc > 0.0 else 0.0
         for c in range(3):
             qc[9 + c] += extra_g[i, c]
-            qc[12 + c] += extra_a[i, c]
+            qc[12 + c] += extra_a[i, c] + qa
             q_acc[c] += extra_g[i, c] * T
-            q_acc[3 + c] += extra_a[i, c] * T
+            q_acc[3 + c] += (extra_a[i, c] + qa) * T
         for c in range(6):
             q_open[k, c] = q_acc[c]
         for a in range(3):
@@ -153,7 +154,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
                 for r in range(cnt):
                     acc += d[r, c]
                 w3[c] = acc / T
-        Cf = at_rest(_still(codes, idx, k), first, P, C2, f3, s[0], s[2], c_rest, rest, Crest)  # a still epoch's F
+        Cf = at_rest(_still(codes, idx, k), first, P, C2, f3, s[0], s[2], c_rest, rest, Crest, _turn(d, cnt),
+                     hold_rate * T)  # a still epoch's F
         # _phi_qd's Φ and Q_d (one interval), Q_d folded into the predict's product (_kf_predict_diag)
         _transition_into(Phi, PhiT, Fd, F2, Cf, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
                          irc, rate_ep[k])
@@ -211,6 +213,36 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     # the last epoch's Q_d (what the filter object keeps): its Φ, Φᵀ and ½Δt·Q_c are still in their buffers
     Qd = _qd_diag(Phi, PhiT, hq) if E else np.zeros((n, n))
     return x, P, Phi, Qd, elapsed
+
+
+@njit(cache=True)
+def _accel_turn(d, v, cnt, m):
+    """(m·L⊥·‖Δv‖)² of an epoch, m²/s²: its rotation (compensated increments d, cnt × 3) across its velocity
+    increment Δv (v), times the unmodelled accelerometer scale factor + misalignment m
+    (NavConfig.accel_sf_misalignment). Over T it moves the accelerometer error m·f by m·‖f‖·L⊥ = m·L⊥·‖Δv‖/T, so the
+    bias walk's PSD is this times τ/T⁴ (τ the turn's duration, as the gyro's (m·L)²·τ/T²)."""
+    a, b, c, x, y, z = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    for r in range(cnt):
+        a += d[r, 0]
+        b += d[r, 1]
+        c += d[r, 2]
+        x += v[r, 0]
+        y += v[r, 1]
+        z += v[r, 2]
+    # ‖L × Δv‖ = L⊥·‖Δv‖
+    cx, cy, cz = b * z - c * y, c * x - a * z, a * y - b * x
+    return m * m * (cx * cx + cy * cy + cz * cz)
+
+
+@njit(cache=True)
+def _turn(d, cnt):
+    """The rotation of an epoch's compensated increments d (cnt × 3): ‖Σ Δθ‖, rad."""
+    a = b = c = 0.0
+    for r in range(cnt):
+        a += d[r, 0]
+        b += d[r, 1]
+        c += d[r, 2]
+    return math.sqrt(a * a + b * b + c * c)
 
 
 @njit(cache=True)
@@ -363,7 +395,7 @@ def run_block(e0, e1, r0, dth, dvb, dk, f_rows, fl, record, th, ep, cfg, s, ekf,
             st.nis_dof, st.q_open, run["q_acc"], fast["inn"], fast["nis"], fast["skipped"], fast["epoch"], fast["dof"],
             bool(cfg.store_prior), *prior, bool(cfg.smooth), *smooth, e0, run["out1"], run["sums"][0], st.dT,
             ekf.i_accel_tc, atc, ekf.i_instability, ekf.i_rate_coeff, st.rate, grc, bool(cfg.rest_first_estimate),
-            run["c_rest"], run["rest"])
+            run["c_rest"], run["rest"], run["hold_rate"], float(cfg.accel_sf_misalignment or 0.0))
     ekf.kf.x, ekf.kf.P, ekf.kf.F, ekf.kf.Q = x.reshape(-1, 1), P, Phi, Qd
     ekf._gb, ekf.accel_bias_, ekf.gyro_sf_, ekf.gyro_misalignment_, ekf.accel_tc_ = gb, ab, sf, ma, atc
     ekf.gyro_rate_coeff_ = grc

@@ -144,9 +144,12 @@ def add_navigate_parser(sub, add_lab_opts):
                     help="filter: how long a temperature-driven drift lasts one way (a warm-up, a ramp), s (600)")
     nv.add_argument("--gyro-sf-misalignment", type=float, default=None,
                     help="filter: unmodelled gyro scale factor + misalignment, ppm (µrad): covers turns")
+    nv.add_argument("--accel-sf-misalignment", type=float, default=None,
+                    help="filter: unmodelled accelerometer scale factor + misalignment, ppm (µrad): covers turns "
+                         "across the specific force")
     nv.add_argument("--rotation-tau-s", default=None, metavar="S|auto",
-                    help="filter: duration of a typical turn for --gyro-sf-misalignment, s; 'auto': the longest "
-                         "turn in the record (10)")
+                    help="filter: duration of a typical turn for --gyro-sf-misalignment and "
+                         "--accel-sf-misalignment, s; 'auto': the longest turn in the record (10)")
     nv.add_argument("--init-pos-sigma", type=float, default=None, help="filter: initial position σ, m (1.0)")
     nv.add_argument("--init-vel-sigma", type=float, default=None, help="filter: initial velocity σ, m/s (0.01)")
     nv.add_argument("--recalibrate", default=None, metavar="FIELD.json",

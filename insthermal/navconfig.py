@@ -81,6 +81,11 @@ class NavConfig:
         raised at every epoch by m²·L²·τ/Δt² (L: the epoch's rotation path, Δt: its length,
         τ = ``rotation_tau_s``): a random walk that grows as fast as that systematic error over a
         turn lasting τ.
+    accel_sf_misalignment : float, optional
+        Unmodelled accelerometer scale-factor and misalignment error m_a (dimensionless): a turn by L rad
+        across the specific force f changes its error by up to m_a·‖f‖·L, which the accelerometer bias state
+        covers as a walk, (m_a·‖f‖·L⊥)²·τ/Δt² (L⊥ the epoch's rotation across f, τ = ``rotation_tau_s``). A
+        consumer unit rolled 30° moves its 1.5 % scale factor's error by 7 mg, a 0.4° tilt.
     rotation_tau_s : float or 'auto'
         Duration of a typical turn or sweep, s. ``'auto'``: the longest rotation in the record — each run of
         samples turning faster than 0.5 °/s (``ROTATION_RATE_THRESHOLD``) counts with (∫|ω| dt)² / ∫|ω|² dt (its
@@ -122,6 +127,7 @@ class NavConfig:
     accel_bias_temp_coeff: tuple | None = None
     temp_coeff_tau_s: float = 600.0
     gyro_sf_misalignment: float | None = None
+    accel_sf_misalignment: float | None = None
     rotation_tau_s: float | str = 10.0
     gyro_bias_rate_coeff: tuple | None = None
     smooth: bool = False
@@ -186,10 +192,11 @@ class NavConfig:
                 a = np.asarray(v, dtype=float)
                 if a.shape != (3,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > top):
                     raise ValueError(f"`{k}` must be 3 finite numbers of magnitude ≤ {top:g} {unit}, got {v!r}")
-        m = self.gyro_sf_misalignment
-        if m is not None and not (isinstance(m, int | float) and not isinstance(m, bool) and math.isfinite(m)
-                                  and 0 <= m <= 1.0):
-            raise ValueError(f"`gyro_sf_misalignment` must be a number in [0, 1] (a fraction, not ppm), got {m!r}")
+        for k in ("gyro_sf_misalignment", "accel_sf_misalignment"):
+            m = getattr(self, k)
+            if m is not None and not (isinstance(m, int | float) and not isinstance(m, bool) and math.isfinite(m)
+                                      and 0 <= m <= 1.0):
+                raise ValueError(f"`{k}` must be a number in [0, 1] (a fraction, not ppm), got {m!r}")
         for k in ("temp_coeff_tau_s", "rotation_tau_s"):
             v = getattr(self, k)
             if isinstance(v, int | float) and not WALK_TAU_S[0] <= v <= WALK_TAU_S[1]:

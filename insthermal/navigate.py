@@ -19,6 +19,7 @@ sample by the velocity (lever in time, not in space).
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 from dataclasses import dataclass
 
@@ -119,7 +120,7 @@ def _align(record, model, rate, llh0, cfg, info):
             f_align = model.predict(record.temp_c[:na], t_s[:na], None if rate is None else rate[:na], lagged=True)
         f_align = np.vstack([f_align, np.zeros((n - na, 3))])
     al = alignment.coarse_alignment(record, llh0[0], llh0[2], cfg.align_s, f_align, *thr, window_s=win,
-                          heading=cfg.init_heading)
+                                    heading=cfg.init_heading, accel_bias_sigma_mps2=max(cfg.ekf.accel_bias_sigma))
     info["alignment"] = {"rpy_deg": [float(x) for x in np.degrees(al.rpy)], "span_s": list(al.span_s),
                          "heading": "given" if cfg.init_heading is not None else "gyrocompassing",
                          "heading_noise_deg": float(np.degrees(al.heading_noise_rad)),
@@ -232,7 +233,7 @@ def _thermal_input(record, model, cfg, info):
         info["extrapolated_tau_s"] = tau_x
     tau_rot = cfg.rotation_tau_s
     if tau_rot == "auto":
-        tau_rot = _longest_rotation_s(record) if cfg.gyro_sf_misalignment else 10.0
+        tau_rot = _longest_rotation_s(record) if cfg.gyro_sf_misalignment or cfg.accel_sf_misalignment else 10.0
         info["rotation_tau_s"] = tau_rot
     # d²T/dt² from the smoothed rate, smoothed again over the same window (it is a second derivative)
     accel_T = temperature_rate(t_s, rate) if kr_g is not None else None
@@ -333,7 +334,14 @@ def _initial_state(record, ep, model, th, cfg, use_filter, info):
         again = any(k in ("zupt", "velocity", "nhc") and np.any((a.t_s > win[0]) & (a.t_s <= win[1]))
                     for k, (a, _, _) in ep.served.items())
         ekf.kf.P = alignment.aligned_covariance(ekf.kf.P, al, float(llh0[0]), ekf.i_instability,
-                                                cfg.init_heading is not None, again)
+                                                cfg.init_heading is not None, again, h=float(llh0[2]))
+        if cfg.init_heading is not None:  # a unit that cannot gyrocompass: the window measures its gyro bias
+            x, ekf.kf.P, z, R = alignment.window_gyro_bias(ekf.kf.P, al, float(llh0[0]), ekf_cfg.gyro_arw,
+                                                           ekf.i_instability, ekf.bias_instability_var, again)
+            ekf.kf.x = x[:, None]
+            ekf.correct(s)
+            info["alignment"]["gyro_bias_dph"] = [float(v) for v in np.degrees(z) * 3600.0]
+            info["alignment"]["gyro_bias_sigma_dph"] = [float(v) for v in np.degrees(np.sqrt(np.diag(R))) * 3600.0]
         info["alignment"]["initial_sigma_deg"] = [float(x) for x in np.degrees(np.sqrt(np.diag(ekf.kf.P)[6:9]))]
     if use_filter:
         info["ekf_config"] = ekf_cfg
@@ -412,7 +420,9 @@ def _run(record, model, th, ep, cfg, s, ekf, st, hold):
     dt, t_s, m, ends, starts = record.dt, record.t_s, ep.m, ep.ends, ep.starts
     intervals = record.intervals()
     run = {"uniform": bool(np.all(intervals == dt)), "sums": np.zeros((int(cfg.covariance_substeps), 12)),
-           "out1": np.empty((1, 10)), "q_acc": np.zeros(6), "c_rest": np.zeros((3, 3)), "rest": np.zeros(1, np.int64)}
+           "out1": np.empty((1, 10)), "q_acc": np.zeros(6), "c_rest": np.zeros((3, 3)), "rest": np.zeros(1, np.int64),
+           # a unit that cannot gyrocompass holds a still span's first attitude while it turns less than this (at_rest)
+           "hold_rate": -1.0 if cfg.rest_first_estimate else math.radians(cfg.align_max_rate_dps)}
     block = max(int(cfg.block_s / dt), m)
     e0, K = 0, ep.K
     from insthermal import fastloop
@@ -494,7 +504,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     if S_used > 1:
         cnts[-1] = cnt - sub * (S_used - 1)
     sm = sums[:S_used]
-    extra, extra_a, extra_att = _covering_noise(k, d, cnt, fl, record, th, ep, cfg)
+    extra, extra_a, extra_att = _covering_noise(k, d, v, cnt, fl, record, th, ep, cfg)
     q_acc = run["q_acc"]
     if extra is not None:
         q_acc[:3] += extra * (cnt * dt)
@@ -506,8 +516,11 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
         w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
             / (cnts[:, None] * dt)
     C, f_n, zu = (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt), st.at_epoch
-    C = np.array([at_rest("zupt" in zu and zu["zupt"][k] >= 0, cfg.rest_first_estimate, ekf.P, C[i], f_n[i], s[0],
-                          s[2], run["c_rest"], run["rest"], np.empty((3, 3))) for i in range(S_used)])  # at_rest
+    e_ = np.cumsum(np.r_[0, cnts]).astype(int)
+    turn = [float(np.linalg.norm(d[e_[i]:e_[i + 1]].sum(axis=0))) for i in range(S_used)]
+    C = np.array([at_rest("zupt" in zu and zu["zupt"][k] >= 0, cfg.rest_first_estimate, ekf.P, C[i], f_n[i], s[0], s[2],
+                          run["c_rest"], run["rest"], np.empty((3, 3)), turn[i], run["hold_rate"] * cnts[i] * dt).copy()
+                  for i in range(S_used)])  # at_rest
     ekf.propagate(cnt * dt, C, f_n, s[0], s[2], s[3:6], extra,
                   omega_ib_b=w_b, extra_accel_bias_psd=extra_a, extra_attitude_psd=extra_att, temp_offset_c=st.dT[k],
                   temp_rate_cps=st.rate[k])
@@ -536,7 +549,7 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
         st.ma_est[k] = ekf.gyro_misalignment_
 
 
-def _covering_noise(k, d, cnt, fl, record, th, ep, cfg):
+def _covering_noise(k, d, v, cnt, fl, record, th, ep, cfg):
     """The epoch's covering PSDs: the residual bias (model noise, the temperature- and rate-driven walks, the
     whole datasheet slope where the model extrapolates), the accelerometer bias, and the attitude (unmodelled scale
     factor and misalignment over the epoch's rotation path L: m²·L²·τ/Δt²)."""
@@ -553,7 +566,13 @@ def _covering_noise(k, d, cnt, fl, record, th, ep, cfg):
     for eg in (g_rate, g_temp):
         if eg is not None:
             extra = eg[0] if extra is None else extra + eg[0]
-    return extra, None if extra_a is None else extra_a[0], extra_att
+    extra_a = None if extra_a is None else extra_a[0]
+    if cfg.accel_sf_misalignment:
+        from insthermal.fastloop import _accel_turn
+
+        qa = _accel_turn(d, v, cnt, cfg.accel_sf_misalignment) * th.tau_rot / (cnt * dt) ** 4
+        extra_a = np.full(3, qa) if extra_a is None else extra_a + qa
+    return extra, extra_a, extra_att
 
 
 def _thermal_psds(th, cfg, rows, outside):

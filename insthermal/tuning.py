@@ -47,8 +47,8 @@ DEFAULTS = {
     "gyro_sf_sigma": 1000.0, "gyro_misalignment_sigma": 100.0, "accel_bias_instability": 5.0,
     "accel_bias_tau_s": 600.0, "gyro_temp_coeff": None, "gyro_temp_coeff_extrapolated": None,
     "accel_temp_coeff": None, "gyro_rate_coeff": None, "temp_coeff_tau_s": 600.0, "gyro_sf_misalignment": None,
-    "rotation_tau_s": "10", "init_pos_sigma": 1.0, "init_vel_sigma": 0.01, "gyro_unit": "deg/h",
-    "accel_unit": "m/s2",
+    "accel_sf_misalignment": None, "rotation_tau_s": "10", "init_pos_sigma": 1.0, "init_vel_sigma": 0.01,
+    "gyro_unit": "deg/h", "accel_unit": "m/s2",
 }
 """navigate's values where neither an option nor a specification gives one."""
 
@@ -162,6 +162,11 @@ def filter_values(spec, model=None, temp_c=None, t_s=None, scale_factor_states=F
         v["gyro_sf_misalignment"] = sfm
         v["rotation_tau_s"] = "auto"
         why["gyro_sf_misalignment"] = "spec gyro scale factor + misalignment (not states), over the longest turn"
+    asf = (spec.accel_scale_factor_ppm + spec.accel_misalignment_urad) * math.sqrt(2)
+    if asf > 0:
+        v["accel_sf_misalignment"] = asf
+        v["rotation_tau_s"] = "auto"
+        why["accel_sf_misalignment"] = "spec accel scale factor + misalignment, over the longest turn across f"
     v["gyro_unit"], v["accel_unit"] = spec.gyro_unit, spec.accel_unit
     return v, why
 
@@ -395,9 +400,10 @@ def config_from_values(v, ekf, **nav_kw):
     """The :class:`~insthermal.navigate.NavConfig` of a values dict with its EKFConfig ``ekf``."""
     from insthermal.navigate import NavConfig
 
-    sfm = v.get("gyro_sf_misalignment")
-    if sfm is not None and not (isinstance(sfm, int | float) and math.isfinite(sfm) and 0 <= sfm <= 1e6):
-        raise ValueError(f"--gyro-sf-misalignment must be a number of ppm in [0, 1e6], got {sfm!r}")
+    sfm, asf = v.get("gyro_sf_misalignment"), v.get("accel_sf_misalignment")
+    for val, flag in ((sfm, "--gyro-sf-misalignment"), (asf, "--accel-sf-misalignment")):
+        if val is not None and not (isinstance(val, int | float) and math.isfinite(val) and 0 <= val <= 1e6):
+            raise ValueError(f"{flag} must be a number of ppm in [0, 1e6], got {val!r}")
     llh = nav_kw.get("init_llh")
     lat = math.radians(40.0) if llh is None else float(llh[0])
     # NavConfig's bounds, said in the options' units
@@ -417,6 +423,7 @@ def config_from_values(v, ekf, **nav_kw):
                      temp_coeff_tau_s=_walk_tau(_positive(v["temp_coeff_tau_s"], "--temp-coeff-tau-s"),
                                                 "--temp-coeff-tau-s"),
                      gyro_sf_misalignment=None if sfm is None else sfm * 1e-6,
+                     accel_sf_misalignment=None if asf is None else asf * 1e-6,
                      rotation_tau_s=_tau_or_auto(v["rotation_tau_s"], "--rotation-tau-s"),
                      # still spans keep their first attitude where they hold a heading: a unit that gyrocompasses
                      rest_first_estimate=alignment_sigmas_deg(v, lat)[1] <= GYROCOMPASS_LIMIT_DEG, **nav_kw)

@@ -28,7 +28,7 @@ from scipy.signal import lfilter
 
 from insthermal.units import ARW_DPSH_TO_RPSS, DPH_TO_RPS, UG_TO_MPS2, VRW_MPSSH_TO_MPSS
 
-__all__ = ["ImuSpec", "PRESETS", "get_preset", "ImuErrorModel", "ImuErrorTruth", "datasheet"]
+__all__ = ["ImuSpec", "PRESETS", "CONSUMER", "get_preset", "ImuErrorModel", "ImuErrorTruth", "datasheet"]
 
 _V3 = lambda *a: tuple(float(x) for x in a)
 
@@ -97,6 +97,17 @@ PRESETS = {
         accel_sf_ppm=50.0, accel_tc_ug_per_c=_V3(5.0, -5.0, 8.0),
     ),
 }
+
+CONSUMER = ImuSpec(
+    name="consumer", gyro_turn_on_dph=36000.0, gyro_bi_dph=15.0, gyro_bi_tau_s=100.0, gyro_arw_dpsh=0.3,
+    gyro_rrw_dphsh=0.0, gyro_sf_ppm=15000.0, gyro_sf_tc_ppm_per_c=0.0, gyro_misalign_urad=10000.0,
+    gyro_k1_dph_per_c=_V3(0.0, 0.0, 0.0), gyro_k2_dph_per_c2=_V3(0.0, 0.0, 0.0), gyro_kr_dph_per_cpm=_V3(0.0, 0.0, 0.0),
+    gyro_kg_dph_per_c=_V3(0.0, 0.0, 0.0), accel_turn_on_ug=40000.0, accel_bi_ug=100.0, accel_bi_tau_s=100.0,
+    accel_vrw_mpsph=0.235, accel_sf_ppm=15000.0, accel_tc_ug_per_c=_V3(0.0, 0.0, 0.0),
+)
+"""A consumer-class MEMS unit with the shipped ``consumer-mems`` datasheet's noise, biases, scale factors and
+gyro misalignment (the accelerometer misalignment is not simulated) and no thermal law: the world of the real-log
+tests and ``benchmarks/mems_consistency.py``. Not a scenario grade (its datasheet would refuse a thermal fit)."""
 
 
 def get_preset(name: str) -> ImuSpec:

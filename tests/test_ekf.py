@@ -400,22 +400,26 @@ def test_misalignment_states_drive_the_attitude_through_the_rate_they_multiply()
     np.testing.assert_allclose(f.compensate_increments(d), d - (M @ d[0])[None, :], rtol=1e-14)
 
 
-@pytest.mark.parametrize("layout", ["15", "18 instability", "21 accel-tc", "24 rate-coeff", "24 rotation"])
+@pytest.mark.parametrize("layout", ["15", "18 instability", "21 accel-tc", "24 rate-coeff", "24 rotation",
+                                    "15 accel-turns", "15 still-held"])
 def test_the_compiled_twin_is_filterpy(layout):
     """The compiled engine runs filterpy's predict and update equations: on the same record (a land vehicle with
     GNSS position and velocity; 15 states, + instability, + accelerometer temperature coefficients, + gyro rate
-    coefficients, or + scale factors and misalignments) states and covariances agree to 1e-10 relative, NIS to
-    1e-9."""
+    coefficients, or + scale factors and misalignments; the accelerometer scale factor covered over the turns; a
+    parked unit that cannot gyrocompass, its still span's attitude held) states and covariances agree to 1e-10
+    relative, NIS to 1e-9."""
     states = int(layout.split()[0])
 
     from insthermal.navigate import NavConfig, navigate
     from sim.closedloop import initial_rpy, make_aiding, make_imu_record
 
     dur = 600.0
-    tr = tj.manoeuvre(tj.LAND_VEHICLE, dur, 20, 40.0, heading_deg=30)
+    still = layout == "15 still-held"
+    tr = tj.static(dur, 20, 40.0, rpy_deg=(1.0, -2.0, 30.0)) if still else tj.manoeuvre(tj.LAND_VEHICLE, dur, 20,
+                                                                                        40.0, heading_deg=30)
     sol = simulate_thermal(ThermalProfile("warmup", 20.0), dur + 2)
     rec, truth = make_imu_record(tr, ImuErrorModel(get_preset("navigation"), seed=2), sol, sensor_reading(sol), 20)
-    aids = make_aiding(tr, truth, "gnss", 0.5, 5, velocity_sigma=0.05)
+    aids = make_aiding(tr, truth, "zupt" if still else "gnss", 0.5, 5, velocity_sigma=0.05)
     rot = layout == "24 rotation"
     bi = {} if states == 15 or rot else dict(
         gyro_bias_instability=(0.005 * DPH_TO_RPS,) * 3, gyro_bias_tau_s=(np.inf,) * 3,
@@ -425,7 +429,8 @@ def test_the_compiled_twin_is_filterpy(layout):
     if layout == "24 rate-coeff":
         bi["gyro_rate_coeff_sigma"] = (0.1 * DPH_TO_RPS * 60.0,) * 3  # 0.1 °/h per °C/min
     cfg = NavConfig(init_llh=(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0])), init_rpy=tuple(initial_rpy(tr)),
-                    ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot, **bi), store_prior=True)
+                    ekf=EKFConfig(scale_factor_states=rot, misalignment_states=rot, **bi), store_prior=True,
+                    accel_sf_misalignment=1e-3 if layout == "15 accel-turns" else None, rest_first_estimate=not still)
     a = navigate(rec, aids, None, cfg)
     b = navigate(rec, aids, None, dataclasses.replace(cfg, engine="filterpy"))
     assert a.sigma.shape[1] == states
@@ -436,7 +441,7 @@ def test_the_compiled_twin_is_filterpy(layout):
     for name in ("llh", "v_n", "q_nb", "gyro_bias", "accel_bias", "sigma", "prior_P", "P_att", "P_gyro_bias"):
         x, y = getattr(a, name), getattr(b, name)
         assert rel(x, y) < 1e-10, (name, rel(x, y))
-    for kind in ("position", "velocity"):
+    for kind in ("zupt",) if still else ("position", "velocity"):
         na, nb = a.updates[kind].nis, b.updates[kind].nis
         assert np.max(np.abs(na - nb) / nb) < 1e-9, kind
     with pytest.raises(ValueError, match="`engine` must be one of compiled, filterpy"):

@@ -73,34 +73,47 @@ def _csv(path, t, w, f, C_sb=None):
 
 
 def test_a_consumer_unit_needs_a_heading_and_its_mounting(tmp_path, capsys):
-    t, w, f = _static_then_moving(still=((0, 30), (60, 90)), rpy_deg=(1.0, 2.0, 0.0))
+    """A consumer board mounted upside down, still, rolled and turned, still again (the simulator's record: every
+    error of its datasheet drawn, motion and gravity consistent). It cannot gyrocompass and says so; given a
+    heading it levels through its mounting, and in both still spans its tilt is within 3σ of the truth — after the
+    turns too, where the accelerometers' 1.5 % scale factor moved their error by 7 mg (0.4°): before the filter was
+    told of it, the second span's roll was 6–15σ off on six seeds out of six."""
+    from insthermal.fileio import read_table_csv
+    from insthermal.rotation import quat_to_euler
+    from sim import trajectory as tj
+
+    segs = (tj.Segment("hold", 30.0), tj.Segment("rotate", 10.0, 30.0, axis="roll"),
+            tj.Segment("rotate", 10.0, 90.0, axis="yaw"), tj.Segment("rotate", 10.0, -30.0, axis="roll"),
+            tj.Segment("hold", 30.0))
+    traj = tj.manoeuvre(segs, 90.0, 100.0, 40.0)
+    rec, _, spec = _consumer_unit(traj, seed=0)
     # the board lies upside down in the body: sensor z up (body z down), sensor y to the left
-    C_sb = np.diag([1.0, -1.0, -1.0])
-    p = _csv(tmp_path / "imu.csv", t, w, f, C_sb=C_sb)
-    spec = tmp_path / "board.toml"
-    assert main(["imus", "consumer-mems"]) == 0
-    spec.write_text(capsys.readouterr().out.replace('axes = ["x", "y", "z"]', 'axes = ["x", "-y", "-z"]'))
+    p = _csv(tmp_path / "imu.csv", rec.t_s, rec.dtheta / rec.dt, rec.dv / rec.dt, C_sb=np.diag([1.0, -1.0, -1.0]))
+    board = tmp_path / "board.toml"
+    board.write_text(spec.to_toml().replace('axes = ["x", "y", "z"]', 'axes = ["x", "-y", "-z"]')
+                     .replace('gyro_unit = "deg/h"', 'gyro_unit = "deg/s"').replace('accel_unit = "m/s2"',
+                                                                                  'accel_unit = "g"'))
     out = tmp_path / "out"
-    base = ["navigate", str(p), "--imu", str(spec), "--init-llh", "40,116,0", "--zupt", "auto", "-o", str(out)]
+    base = ["navigate", str(p), "--imu", str(board), "--init-llh", "40,0,0", "--zupt", "auto", "-o", str(out)]
     # it cannot gyrocompass: it says so instead of trying
     assert main(base) == 2
     assert "cannot find north by gyrocompassing; give --init-heading" in capsys.readouterr().err
     assert main(base + ["--init-heading", "0,5", "--align", "auto"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert s["alignment"]["heading"] == "given"
-    # levelled in body axes through the mounting: roll 1°, pitch 2° (not 180° off)
-    assert s["alignment"]["rpy_deg"][0] == pytest.approx(1.0, abs=0.2)
-    assert s["alignment"]["rpy_deg"][1] == pytest.approx(2.0, abs=0.2)
-    from insthermal.fileio import read_table_csv
-
     _, sol, _ = read_table_csv(out / "solution.csv", ("time_s", "roll_deg", "pitch_deg", "sigma_roll_deg",
                                                       "sigma_pitch_deg", "accel_bias_x_ug", "sigma_accel_bias_x_ug"))
-    # in the still spans the tilt is within 3σ of gravity's (the truth here)
-    still = ((sol["time_s"] > 2.0) & (sol["time_s"] <= 30.0)) | ((sol["time_s"] > 62.0) & (sol["time_s"] <= 90.0))
-    assert np.all(np.abs(sol["roll_deg"][still] - 1.0) < 3 * sol["sigma_roll_deg"][still])
-    assert np.all(np.abs(sol["pitch_deg"][still] - 2.0) < 3 * sol["sigma_pitch_deg"][still])
+    t = sol["time_s"]
+    true = np.degrees(np.array([quat_to_euler(traj.q_nb[i]) for i in np.round(t / traj.dt).astype(int)]))
+    # levelled in body axes through the mounting (not 180° off), within 3σ of the truth (the bias tilts it by b/g)
+    assert np.all(np.abs(np.array(s["alignment"]["rpy_deg"][:2]) - true[0, :2])
+                  < 3 * np.array(s["alignment"]["initial_sigma_deg"][:2]))
+    # in both still spans the tilt is within 3σ of the truth
+    still = ((t > 2.0) & (t <= 30.0)) | ((t > 62.0) & (t <= 90.0))
+    assert np.all(np.abs(sol["roll_deg"] - true[:, 0])[still] < 3 * sol["sigma_roll_deg"][still])
+    assert np.all(np.abs(sol["pitch_deg"] - true[:, 1])[still] < 3 * sol["sigma_pitch_deg"][still])
     assert np.all(sol["sigma_accel_bias_x_ug"] > 0)
-    # the heading of a unit whose gyro bias σ is 10 °/s is not known, and the summary says so
+    # its heading σ of 5° is past the small-angle model, and the summary says so
     assert s["small_angle"]["axis"] == "D"
 
 
@@ -174,3 +187,71 @@ def test_the_mounting_is_a_rotation_of_the_record(tmp_path):
     _, sb, _ = read_table_csv(tmp_path / "ob" / "solution.csv", cols)
     for c in cols:
         np.testing.assert_allclose(sb[c], sa[c], atol=1e-6 if c != "height_m" else 1e-5)
+
+
+def _consumer_unit(traj, seed):
+    """A consumer-class MEMS unit on a trajectory (the simulator's record and truth: every error of the shipped
+    consumer-mems datasheet drawn, no thermal law) and the datasheet it has."""
+    from sim.closedloop import make_imu_record
+    from sim.imu import CONSUMER, ImuErrorModel, datasheet
+    from sim.thermal import ThermalProfile, sensor_reading, simulate_thermal
+
+    th = simulate_thermal(ThermalProfile("warmup", 20.0), traj.n_steps * traj.dt + 2)
+    rec, truth = make_imu_record(traj, ImuErrorModel(CONSUMER, seed=seed, thermal=False), th, sensor_reading(th), 100)
+    return rec, truth, datasheet(CONSUMER, thermal=False)
+
+
+def _parked_consumer_unit(seed, seconds=60.0):
+    """:func:`_consumer_unit` parked at 40° N, with ZUPTs at 1 Hz."""
+    from sim import trajectory as tj
+    from sim.closedloop import make_aiding
+
+    traj = tj.static(seconds, 100.0, 40.0, rpy_deg=(1.0, -2.0, 30.0))
+    rec, truth, spec = _consumer_unit(traj, seed)
+    return traj, rec, truth, make_aiding(traj, truth, "zupt", 0.01, seed + 2), spec
+
+
+def test_a_still_window_gives_a_unit_that_cannot_gyrocompass_its_gyro_bias():
+    """Parked, a consumer unit's heading is seen by no aiding, so it drifts by the vertical gyro bias — 10 °/s at
+    1σ — unless the still window's mean rate is taken as the bias (less the earth rate). And a tilt cannot be told
+    from the accelerometer bias there: its σ must stay at b/g. With the Jacobian at the estimate, which the ZUPTs'
+    tilt corrections turn, it fell to a third in a minute while the error stayed (12 seeds: tilt (e/σ)² 5.1 / 4.1);
+    a still span holds its first attitude (0.87 / 0.60)."""
+    from insthermal.tuning import nav_config
+    from sim.closedloop import judge
+
+    z2, tilt_ratio = [], []
+    for seed in range(6):
+        traj, rec, truth, aids, spec = _parked_consumer_unit(seed)
+        heading = math.radians(30.0 + 5.0 * np.random.default_rng(seed).standard_normal())
+        cfg = nav_config(spec, rec, init_llh=(float(traj.lat[0]), float(traj.lon[0]), 0.0), init_heading=heading,
+                         heading_sigma_deg=5.0, align_s=20.0)
+        with pytest.warns(NavigationWarning):  # its heading σ of 5° is past the small-angle model: said
+            sol = navigate(rec, aids, None, cfg)
+        al = sol.info["alignment"]
+        # the window's bias: within 3σ of the truth's mean over the window, and its σ tens of °/h, not 36,000
+        b_true = np.degrees(truth.gyro_bias[truth.idx * 0.01 <= 20.0].mean(axis=0)) * 3600.0
+        err = np.asarray(al["gyro_bias_dph"]) - b_true
+        assert np.all(np.abs(err) < 3 * np.asarray(al["gyro_bias_sigma_dph"])), (seed, err, al)
+        assert max(al["gyro_bias_sigma_dph"]) < 60.0
+        r = judge(sol, traj, truth)
+        sig = np.sqrt(np.einsum("kii->ki", sol.P_att))
+        # the heading keeps (about) the σ it was given, and its error is inside 3σ of it
+        assert sig[-1, 2] < math.radians(5.5) and abs(r.att_err[-1, 2]) < 3 * sig[-1, 2], (seed, r.att_err[-1])
+        tilt_ratio.append(sig[-1, :2] / sig[0, :2])
+        z2.append((r.att_err[:, :2] / sig[:, :2]) ** 2)
+    assert np.min(tilt_ratio) > 0.9, tilt_ratio
+    assert np.mean(z2) < 2.0, np.mean(z2, axis=(0, 1))
+
+
+def test_the_alignment_takes_a_consumer_unit_that_reads_one_g_six_percent_off():
+    t, w, f = _static_then_moving(still=((0, 90),), seconds=30.0)
+    lat = math.radians(40.0)
+    low = NavRecord.from_rates(t, w, 0.94 * f)  # a 40 mg bias and a 1.5 % scale factor along gravity: 1.5σ
+    with pytest.raises(ValueError, match="not about 1 g"):
+        coarse_alignment(low, lat, 0.0, 20.0)  # no bias σ told: 5 % of g
+    al = coarse_alignment(low, lat, 0.0, 20.0, accel_bias_sigma_mps2=0.39)
+    assert np.degrees(al.rpy[:2]) == pytest.approx([2.0, -1.0], abs=0.05)
+    # a record in m/s² read as g is refused whatever the bias σ
+    with pytest.raises(ValueError, match="check --accel-unit"):
+        coarse_alignment(NavRecord.from_rates(t, w, 9.80665 * f), lat, 0.0, 20.0, accel_bias_sigma_mps2=0.39)
