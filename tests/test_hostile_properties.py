@@ -91,7 +91,7 @@ def test_class5_6_any_hostile_option_value_ends_in_one_line_naming_it(tmp_path_f
 @pytest.mark.parametrize("opt", ["--accel-bias-tau-s=1e-300", "--gyro-bias-instability=1e300",
                                  "--gyro-bias-instability-tau-s=1e-300", "--gyro-rate-coeff=1e300",
                                  "--gyro-sf-misalignment=1e300", "--gyro-temp-coeff=1e300", "--rotation-tau-s=1e300",
-                                 "--temp-coeff-tau-s=1e300"])
+                                 "--temp-coeff-tau-s=1e300", "--accel-sf-misalignment=1e300"])
 def test_class5_the_option_sweeps_internal_errors_are_refused_by_name(tmp_path, capsys, opt):
     """A sweep of every navigate option at 10 hostile values (370 runs on a record with a model, an --imu
     specification, position and velocity fixes) ended 8 runs in 'internal error (ZeroDivisionError)' from the
