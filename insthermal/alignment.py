@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from insthermal import earth
+from insthermal.kalman import _kf_update
 from insthermal.rotation import euler_to_dcm
 from insthermal.screening import is_positive_number
 
@@ -440,7 +441,7 @@ def window_gyro_bias(P, al, lat, arw, i_instability=-1, instability_var=None, re
     x : ndarray, shape (n,)
         The error-state estimate (to be fed back: its bias rows hold the window's bias), rad/s in the bias rows.
     P : ndarray, shape (n, n)
-        The covariance after the update (Joseph form).
+        The covariance after the update (the filter's Joseph-form update, :mod:`insthermal.kalman`).
     z, R : ndarray, shape (3,) and (3, 3)
         The measurement and its covariance, rad/s and rad²/s².
     """
@@ -461,11 +462,8 @@ def window_gyro_bias(P, al, lat, arw, i_instability=-1, instability_var=None, re
     H[:, 9:12] = np.eye(3)
     if i_instability >= 0:
         H[:, i_instability:i_instability + 3] = np.eye(3)
-    PHt = P @ H.T
-    K = np.linalg.solve(H @ PHt + R, PHt.T).T
-    IKH = np.eye(n) - K @ H
-    P1 = IKH @ P @ IKH.T + K @ R @ K.T
-    return K @ z, 0.5 * (P1 + P1.T), z, R
+    x1, P1, _, _, _ = _kf_update(np.zeros(n), np.ascontiguousarray(P), z, H, R)  # the filter's own update
+    return x1, P1, z, R
 
 
 def start_at_window(record, aids, model, cfg, info):

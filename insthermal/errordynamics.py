@@ -156,9 +156,8 @@ def at_rest(still, first, P, C_nb, f_n, lat, h, R, rest, out, turn_rad=0.0, turn
     first-estimate Jacobian, Huang, Mourikis & Roumeliotis 2010: the still unit's unobservable heading–east-bias
     direction stays unobservable). Both differ from the epoch's values by second-order terms while the errors are
     small. A unit levelled anew after a fast motion, its tilt tens of degrees uncertain, keeps the Jacobian at its
-    estimate until its tilt is small. The first attitude is for a unit that gyrocompasses: a consumer MEMS, whose
-    still spans hold no heading and whose bias is degrees per second, levelled to 2.5σ of its truth with it against
-    1.2σ without.
+    estimate until its tilt is small. The corrected first attitude is for a unit that gyrocompasses; one that
+    cannot holds the span's first attitude instead (below).
 
     Such a unit's tilt is the one the still span cannot tell from the accelerometer bias (ψ = b/g, 2.3° for a 40 mg
     bias), and each tilt correction the ZUPTs make turns the bias mapping as the heading corrections did: parked,

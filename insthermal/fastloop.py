@@ -114,7 +114,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     d_buf, v_buf = np.empty((cmax, 3)), np.empty((cmax, 3))
     elapsed = 0.0
     C2, f3, w3, vn, pb = np.empty((3, 3)), np.empty(3), np.zeros(3), np.empty(3), np.empty((3, 3))
-    gt, abe, Crest = np.empty(3), np.empty(3), np.empty((3, 3))
+    gt, abe, Crest, ds3, vs3 = np.empty(3), np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3)
     qc = np.empty(n)
     hq = np.empty(n)
     for i in range(E):
@@ -135,7 +135,8 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             for r in range(cnt):
                 L += math.sqrt(d[r, 0] ** 2 + d[r, 1] ** 2 + d[r, 2] ** 2)
             qc[6:9] += (c_att * L) ** 2 * tau_rot / (T * T)
-        qa = _accel_turn(d, v, cnt, c_acc) * tau_rot / T**4 if c_acc > 0.0 else 0.0
+        _sum_rows(d, v, cnt, ds3, vs3)  # Σ Δθ and Σ Δv: the rate, the turn and the accelerometer cover take them
+        qa = _accel_turn(ds3, vs3, c_acc) * tau_rot / T**4 if c_acc > 0.0 else 0.0
         for c in range(3):
             qc[9 + c] += extra_g[i, c]
             qc[12 + c] += extra_a[i, c] + qa
@@ -150,12 +151,9 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
             vn[a] = s[3 + a]
         if rotates:
             for c in range(3):
-                acc = 0.0
-                for r in range(cnt):
-                    acc += d[r, c]
-                w3[c] = acc / T
-        Cf = at_rest(_still(codes, idx, k), first, P, C2, f3, s[0], s[2], c_rest, rest, Crest, _turn(d, cnt),
-                     hold_rate * T)  # a still epoch's F
+                w3[c] = ds3[c] / T
+        Cf = at_rest(_still(codes, idx, k), first, P, C2, f3, s[0], s[2], c_rest, rest, Crest,
+                     math.sqrt(ds3[0] ** 2 + ds3[1] ** 2 + ds3[2] ** 2), hold_rate * T)  # a still epoch's F
         # _phi_qd's Φ and Q_d (one interval), Q_d folded into the predict's product (_kf_predict_diag)
         _transition_into(Phi, PhiT, Fd, F2, Cf, f3, s[0], s[2], vn, gm_rate, w3, n, T, has_sf, ima, iat, dT_ep[k], ib,
                          irc, rate_ep[k])
@@ -216,33 +214,26 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
 
 
 @njit(cache=True)
-def _accel_turn(d, v, cnt, m):
-    """(m·L⊥·‖Δv‖)² of an epoch, m²/s²: its rotation (compensated increments d, cnt × 3) across its velocity
-    increment Δv (v), times the unmodelled accelerometer scale factor + misalignment m
-    (NavConfig.accel_sf_misalignment). Over T it moves the accelerometer error m·f by m·‖f‖·L⊥ = m·L⊥·‖Δv‖/T, so the
-    bias walk's PSD is this times τ/T⁴ (τ the turn's duration, as the gyro's (m·L)²·τ/T²)."""
-    a, b, c, x, y, z = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+def _sum_rows(d, v, cnt, ds, vs):
+    """Σ Δθ and Σ Δv of an epoch's compensated increments d, v (cnt × 3) into ds, vs (3,)."""
+    for c in range(3):
+        ds[c] = 0.0
+        vs[c] = 0.0
     for r in range(cnt):
-        a += d[r, 0]
-        b += d[r, 1]
-        c += d[r, 2]
-        x += v[r, 0]
-        y += v[r, 1]
-        z += v[r, 2]
-    # ‖L × Δv‖ = L⊥·‖Δv‖
-    cx, cy, cz = b * z - c * y, c * x - a * z, a * y - b * x
-    return m * m * (cx * cx + cy * cy + cz * cz)
+        for c in range(3):
+            ds[c] += d[r, c]
+            vs[c] += v[r, c]
 
 
 @njit(cache=True)
-def _turn(d, cnt):
-    """The rotation of an epoch's compensated increments d (cnt × 3): ‖Σ Δθ‖, rad."""
-    a = b = c = 0.0
-    for r in range(cnt):
-        a += d[r, 0]
-        b += d[r, 1]
-        c += d[r, 2]
-    return math.sqrt(a * a + b * b + c * c)
+def _accel_turn(ds, vs, m):
+    """(m·L⊥·‖Δv‖)² of an epoch, m²/s²: its rotation L = Σ Δθ (``ds``, rad) across its velocity increment
+    Δv = Σ Δv (``vs``, m/s), times the unmodelled accelerometer scale factor + misalignment m
+    (NavConfig.accel_sf_misalignment). Over T it moves the accelerometer error m·f by m·‖f‖·L⊥ = m·L⊥·‖Δv‖/T, so the
+    bias walk's PSD is this times τ/T⁴ (τ the turn's duration, as the gyro's (m·L)²·τ/T²)."""
+    # ‖L × Δv‖ = L⊥·‖Δv‖
+    cx, cy, cz = ds[1] * vs[2] - ds[2] * vs[1], ds[2] * vs[0] - ds[0] * vs[2], ds[0] * vs[1] - ds[1] * vs[0]
+    return m * m * (cx * cx + cy * cy + cz * cz)
 
 
 @njit(cache=True)

@@ -511,16 +511,13 @@ def _filter_epoch(k, rows, record, th, ep, cfg, s, ekf, st, hold, run):
     if extra_a is not None:
         q_acc[3:] += extra_a * (cnt * dt)
     st.q_open[k] = q_acc
-    w_b = None
-    if ekf.rotates:
-        w_b = np.array([d[int(sum(cnts[:i])):int(sum(cnts[:i + 1]))].sum(axis=0) for i in range(S_used)]) \
-            / (cnts[:, None] * dt)
-    C, f_n, zu = (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt), st.at_epoch
     e_ = np.cumsum(np.r_[0, cnts]).astype(int)
-    turn = [float(np.linalg.norm(d[e_[i]:e_[i + 1]].sum(axis=0))) for i in range(S_used)]
+    d_sub = np.array([d[e_[i]:e_[i + 1]].sum(axis=0) for i in range(S_used)])  # Σ Δθ per sub-interval
+    w_b = d_sub / (cnts[:, None] * dt) if ekf.rotates else None
+    C, f_n, zu = (sm[:, :9] / cnts[:, None]).reshape(S_used, 3, 3), sm[:, 9:] / (cnts[:, None] * dt), st.at_epoch
     C = np.array([at_rest("zupt" in zu and zu["zupt"][k] >= 0, cfg.rest_first_estimate, ekf.P, C[i], f_n[i], s[0], s[2],
-                          run["c_rest"], run["rest"], np.empty((3, 3)), turn[i], run["hold_rate"] * cnts[i] * dt).copy()
-                  for i in range(S_used)])  # at_rest
+                          run["c_rest"], run["rest"], np.empty((3, 3)), float(np.linalg.norm(d_sub[i])),
+                          run["hold_rate"] * cnts[i] * dt).copy() for i in range(S_used)])  # at_rest
     ekf.propagate(cnt * dt, C, f_n, s[0], s[2], s[3:6], extra,
                   omega_ib_b=w_b, extra_accel_bias_psd=extra_a, extra_attitude_psd=extra_att, temp_offset_c=st.dT[k],
                   temp_rate_cps=st.rate[k])
@@ -568,9 +565,11 @@ def _covering_noise(k, d, v, cnt, fl, record, th, ep, cfg):
             extra = eg[0] if extra is None else extra + eg[0]
     extra_a = None if extra_a is None else extra_a[0]
     if cfg.accel_sf_misalignment:
-        from insthermal.fastloop import _accel_turn
+        from insthermal.fastloop import _accel_turn, _sum_rows
 
-        qa = _accel_turn(d, v, cnt, cfg.accel_sf_misalignment) * th.tau_rot / (cnt * dt) ** 4
+        ds, vs = np.empty(3), np.empty(3)
+        _sum_rows(d, v, cnt, ds, vs)
+        qa = _accel_turn(ds, vs, cfg.accel_sf_misalignment) * th.tau_rot / (cnt * dt) ** 4
         extra_a = np.full(3, qa) if extra_a is None else extra_a + qa
     return extra, extra_a, extra_att
 
