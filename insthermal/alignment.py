@@ -68,6 +68,7 @@ class Alignment:
     rate_noise_rad_s: np.ndarray | None = None
 
 
+_REPROCESSED = 3.0  # how much wider a window's noise is told where the filter sees the window's data again
 _STAMP_TOL_S = 1e-9  # s: far under any IMU interval, far over a time stamp's rounding
 
 
@@ -397,7 +398,7 @@ def aligned_covariance(P, al, lat, i_instability=-1, heading_given=False, reproc
     told = np.diag(P)[6:9].copy()
     noise = np.array([al.tilt_noise_rad, al.tilt_noise_rad, 0.0 if heading_given else al.heading_noise_rad])
     if reprocessed:
-        noise = 3.0 * noise
+        noise = _REPROCESSED * noise
     rest = np.maximum(np.maximum(told - np.diag(corr), noise**2), floor_rad**2)
     if heading_given:
         rest[2] = told[2]
@@ -452,7 +453,7 @@ def window_gyro_bias(P, al, lat, arw, i_instability=-1, instability_var=None, re
     z = np.asarray(al.omega_b, dtype=float) - C.T @ w_n
     span = float(al.span_s[1] - al.span_s[0])
     sw = np.zeros(3) if al.rate_noise_rad_s is None else np.asarray(al.rate_noise_rad_s, dtype=float)
-    noise = np.maximum(sw**2, arw**2 / span) * (9.0 if reprocessed else 1.0)
+    noise = np.maximum(sw**2, arw**2 / span) * (_REPROCESSED**2 if reprocessed else 1.0)
     att = float(np.sqrt(np.max(np.diag(P)[6:9])))
     r = noise + (earth.OMEGA_IE * min(att, math.pi)) ** 2
     if instability_var is not None and i_instability < 0:
