@@ -32,7 +32,7 @@ KIND_CODES = {"position": 0, "velocity": 1, "zupt": 2, "nhc": 3}
 _ZUPT = KIND_CODES["zupt"]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _measurement(code, s, t_fix, t_epoch, val, sig, g, z, H, R):
     """One measurement (fix ``g`` of ``val``/``sig``), as the aiding classes' ``measurement`` builds it, into z (3,),
     H (3, n) and R (3, 3): returns its rows m ≤ 3 (their first m rows)."""
@@ -213,7 +213,7 @@ def run_epochs(s, dth, dvb, dk, uniform, dt, hold, j0, j1, t_end, f_mean, extra_
     return x, P, Phi, Qd, elapsed
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _sum_rows(d, v, cnt, ds, vs):
     """Σ Δθ and Σ Δv of an epoch's compensated increments d, v (cnt × 3) into ds, vs (3,)."""
     for c in range(3):
@@ -225,7 +225,7 @@ def _sum_rows(d, v, cnt, ds, vs):
             vs[c] += v[r, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accel_turn(ds, vs, m):
     """(m·L⊥·‖Δv‖)² of an epoch, m²/s²: its rotation L = Σ Δθ (``ds``, rad) across its velocity increment
     Δv = Σ Δv (``vs``, m/s), times the unmodelled accelerometer scale factor + misalignment m
@@ -236,7 +236,7 @@ def _accel_turn(ds, vs, m):
     return m * m * (cx * cx + cy * cy + cz * cz)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _still(codes, idx, k):
     """Whether epoch k carries a ZUPT (the aiding says the unit is still there)."""
     for q in range(codes.shape[0]):
@@ -245,7 +245,7 @@ def _still(codes, idx, k):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc):
     """Closed-loop feedback of the error states into the accumulated estimates (in place)."""
     for c in range(3):
@@ -265,7 +265,7 @@ def _feedback(x, gb, ab, sf, ma, atc, grc, has_sf, ima, ib, iat, irc):
             ma[c] += x[ima + c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima, rotates, d, v):
     """The epoch's increments less the estimated errors: (ω̃ − b̂)·Δt to first order in ŝ and M̂, and f̃ − â, into
     d and v (cnt × 3)."""
@@ -287,7 +287,7 @@ def _compensated(dth, dvb, dk, a_, cnt, uniform, dt, gb, ab, sf, ma, has_sf, ima
                 d[r, 2] = d2 - (ma[4] * d0 + ma[5] * d1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _store(k, s, P, bi_cov, ab, sf, ma, post, sigo, P_att, P_bg, a_est, sf_est, ma_est, ib, irc, rate, iat, dT, pb):
     """What the run keeps of epoch k: the state, every σ, the attitude and the reported biases' covariance
     (:func:`insthermal.ekf._reported_bias_cov`, the accelerometer's σ with coefficient states at ``iat`` ≥ 0), the
