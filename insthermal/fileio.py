@@ -96,14 +96,17 @@ def _shown(text, n=40):
 
 @njit(cache=True)
 def _count_block(b, want, skip, state):
-    """Commas per line over the bytes ``b``; ``state`` = [line, commas and length of the line so far] carried
-    between blocks. True at the first line after the first ``skip`` with other than ``want`` commas (a blank line
-    has none and passes)."""
+    """Commas per line over the bytes ``b``; ``state`` = [line, commas and length of the line so far(, the
+    non-blank lines after the first ``skip``)] carried between blocks. True at the first line after the first
+    ``skip`` with other than ``want`` commas (a blank line has none and passes)."""
     line, commas, length = state[0], state[1], state[2]
+    rows = state[3] if state.shape[0] > 3 else 0
     for x in b:
         if x == 10:
             if line >= skip and commas != want and length > 1:
                 return True
+            if line >= skip and length > 1:
+                rows += 1
             line += 1
             commas = 0
             length = 0
@@ -112,7 +115,22 @@ def _count_block(b, want, skip, state):
             if x == 44:
                 commas += 1
     state[0], state[1], state[2] = line, commas, length
+    if state.shape[0] > 3:
+        state[3] = rows
     return False
+
+
+def _data_lines(path, nfield, skip):
+    """One compiled pass over the bytes (:func:`_field_counts_differ`'s): whether a line after the first ``skip``
+    has other than ``nfield`` − 1 commas, and the number of lines after them that are not blank (the rows numpy's
+    reader returns, where none differs)."""
+    state = np.zeros(4, dtype=np.int64)
+    with open(path, "rb") as f:
+        while blk := f.read(1 << 24):
+            if _count_block(np.frombuffer(blk, dtype=np.uint8), nfield - 1, skip, state):
+                return True, -1
+    last = state[0] >= skip and state[2] > 1
+    return bool(last and state[1] != nfield - 1), int(state[3] + last)
 
 
 def _field_counts_differ(path, nfield, skip):
@@ -202,6 +220,12 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
             raise ValueError(f"{name}: missing column(s) {', '.join(missing)}; found {', '.join(header)}")
         cols = list(required) + [c for c in optional if c in header]
         use = [header.index(c) for c in cols]
+        start = fh.tell()
+        a = _read_blocks(path, fh, use, len(header), len(preamble) + 1)
+        if a is not None:
+            data = {c: a[i] for i, c in enumerate(cols)}
+            return header, data, _carried(path, name, header, cols) if carry else {}
+        fh.seek(start)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)  # "input contained no data" is raised below
@@ -228,15 +252,65 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
         if bad:
             raise ValueError(bad)
     data = {c: np.ascontiguousarray(a[:, i]) for i, c in enumerate(cols)}
+    return header, data, _carried(path, name, header, cols) if carry else {}
+
+
+def _carried(path, name, header, cols):
+    """The columns other than ``cols``, as text (N,) each."""
     extra = {}
-    if carry:
-        other = [i for i, h in enumerate(header) if h not in cols]
-        if other:
-            with _open_text(path, name) as fh:
-                rows = [r for r in _csv_rows(fh, name) if r and any(x.strip() for x in r)][1:]
-            for i in other:
-                extra[header[i]] = np.asarray([r[i] for r in rows], dtype=object)
-    return header, data, extra
+    other = [i for i, h in enumerate(header) if h not in cols]
+    if other:
+        with _open_text(path, name) as fh:
+            rows = [r for r in _csv_rows(fh, name) if r and any(x.strip() for x in r)][1:]
+        for i in other:
+            extra[header[i]] = np.asarray([r[i] for r in rows], dtype=object)
+    return extra
+
+
+_BLOCK_CHARS = 1 << 22
+"""Characters :func:`_read_blocks` parses at a time (4 MB)."""
+
+
+def _read_blocks(path, fh, use, nfield, skip):
+    """The numeric columns ``use`` of a clean file, a block at a time into their final arrays, or None.
+
+    numpy's reader on the whole file held its growing (N, k) array and then a copy per column: 2.5 times the
+    record (a day at 100 Hz, 1.3 GB of text, peaked at 1.8 GB). Here one compiled pass counts the rows (and checks
+    every line's fields, as :func:`_field_counts_differ`), the columns are allocated once and each 4 MB of text is
+    parsed by numpy's reader into them. A file with anything else — a line of other field count, an empty or
+    non-numeric field, a blank line of spaces — returns None: the whole-file path reads it and names its errors.
+    ``fh`` is positioned after the header; it is left anywhere (the caller seeks back).
+    """
+    differs, n = _data_lines(path, nfield, skip)
+    if differs or n <= 0:
+        return None
+    out = [np.empty(n) for _ in use]
+    r, rest = 0, ""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # a block of blank lines: "input contained no data"
+        while True:
+            try:
+                txt = fh.read(_BLOCK_CHARS)
+            except UnicodeDecodeError:
+                return None
+            if txt:
+                txt = rest + txt
+                cut = txt.rfind("\n") + 1
+                txt, rest = txt[:cut], txt[cut:]
+            else:
+                txt, rest = rest, ""
+            if not txt:
+                break
+            try:
+                b = np.loadtxt(io.StringIO(txt), delimiter=",", usecols=use, ndmin=2, comments=None, dtype=float)
+            except ValueError:
+                return None
+            if r + b.shape[0] > n:
+                return None
+            for j in range(len(use)):
+                out[j][r:r + b.shape[0]] = b[:, j]
+            r += b.shape[0]
+    return out if r == n else None
 
 
 def _umask():
@@ -369,6 +443,10 @@ def read_toml(path, label):
         raise ValueError(f"{label}: not valid TOML ({e})") from None
 
 
+_WRITE_ROWS = 65536
+"""Rows :func:`write_columns_csv` formats at a time."""
+
+
 def write_columns_csv(path, cols, fmt="%.17g", units=None):
     """Write a dict of equal-length (K,) arrays as a CSV (atomically), every value finite or NaN.
 
@@ -383,14 +461,20 @@ def write_columns_csv(path, cols, fmt="%.17g", units=None):
         reader cannot take them for others.
     """
     names = list(cols)
-    arr = np.column_stack([np.asarray(cols[n], dtype=float) for n in names])
-    if np.isinf(arr).any():
-        bad = names[int(np.flatnonzero(np.isinf(arr).any(axis=0))[0])]
-        raise ValueError(f"{path}: column {bad} holds infinite values; nothing written")
+    arrs = [np.asarray(cols[n], dtype=float) for n in names]
+    for n, c in zip(names, arrs, strict=True):
+        if c.shape != arrs[0].shape or c.ndim != 1:
+            raise ValueError(f"{path}: column {n} has shape {c.shape}, not that of {names[0]} "
+                             f"({arrs[0].shape}); nothing written")
+        if np.isinf(c).any():
+            raise ValueError(f"{path}: column {n} holds infinite values; nothing written")
 
     def w(fh):
         fh.write(",".join(names) + "\n")
-        np.savetxt(fh, arr, fmt=fmt, delimiter=",")
+        # the rows a block at a time: a day's solution (864,000 rows × 37 columns) stacked whole was a 256 MB copy
+        # on top of its columns, the peak of a day-long navigate
+        for r0 in range(0, arrs[0].shape[0] if arrs else 0, _WRITE_ROWS):
+            np.savetxt(fh, np.column_stack([c[r0:r0 + _WRITE_ROWS] for c in arrs]), fmt=fmt, delimiter=",")
 
     atomic_write(path, w)
     if units:

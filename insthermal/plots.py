@@ -170,6 +170,59 @@ def before_after(t_s, before, after, path=None, unit="deg/h"):
     return _finish(fig, path)
 
 
+_PLOT_BINS = 2000
+"""Bins of a long series' envelope (:func:`_envelope`): more than a figure's pixel width."""
+
+
+def _envelope(t, y, bins=_PLOT_BINS):
+    """A long series thinned for drawing: each of ``bins`` runs of consecutive samples as its minimum and maximum,
+    in time order, so that the line drawn has the same extremes at any width up to ``bins`` pixels.
+
+    A day at 10 Hz is 864,000 epochs: drawn whole, its figure took 17 s and 550 MB, the peak of the run.
+
+    Parameters
+    ----------
+    t, y : ndarray, shape (K,)
+        Times and values; NaN values are gaps, and a run of NaN stays one (a NaN point at its start).
+    bins : int
+
+    Returns
+    -------
+    t, y : ndarray, shape (M,)
+        The series itself when K ≤ 4·bins, else M ≤ 2·bins samples of it.
+    """
+    K = t.shape[0]
+    if K <= 4 * bins:
+        return t, y
+    w = -(-K // bins)
+    pad = np.full(bins * w, np.nan)
+    pad[:K] = y
+    Y = pad.reshape(bins, w)
+    finite = np.isfinite(Y)
+    lo = np.argmin(np.where(finite, Y, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, Y, -np.inf), axis=1)
+    base = np.arange(bins) * w
+    empty = ~finite.any(axis=1)
+    lo[empty] = hi[empty] = 0  # an all-NaN run: its first sample, NaN
+    idx = np.sort(np.column_stack([base + np.minimum(lo, hi), base + np.maximum(lo, hi)]), axis=1).ravel()
+    idx = idx[idx < K]
+    return t[idx], y[idx]
+
+
+def _band_envelope(t, lo, hi, bins=_PLOT_BINS):
+    """A ±kσ band thinned as :func:`_envelope`: each run of samples as its lowest ``lo`` and highest ``hi`` from its
+    first time to its last (the band drawn contains every sample's)."""
+    K = t.shape[0]
+    if K <= 4 * bins:
+        return t, lo, hi
+    edges = np.linspace(0, K, bins + 1).astype(int)
+    a, b = edges[:-1], edges[1:] - 1
+    with np.errstate(invalid="ignore"):
+        lo_b = np.fmin.reduceat(lo, a)
+        hi_b = np.fmax.reduceat(hi, a)
+    return (np.column_stack([t[a], t[b]]).ravel(), np.repeat(lo_b, 2), np.repeat(hi_b, 2))
+
+
 def navigation_solution(sol, path=None):
     """A navigation solution at a glance: attitude with ±3σ, bias estimates with ±3σ, NIS with its band.
 
@@ -188,9 +241,9 @@ def navigation_solution(sol, path=None):
     rpy = np.degrees(np.unwrap(sol.rpy, axis=0))
     srpy = np.degrees(sol.sigma_rpy()) * 60.0
     for i, lab in enumerate(("roll", "pitch", "yaw")):
-        axes[0].plot(t, rpy[:, i] - rpy[0, i], lw=1.0, label=f"{lab} − {np.degrees(sol.rpy[0, i]):.2f}°")
+        axes[0].plot(*_envelope(t, rpy[:, i] - rpy[0, i]), lw=1.0, label=f"{lab} − {np.degrees(sol.rpy[0, i]):.2f}°")
         if np.isfinite(srpy[:, i]).any():
-            axes[1].semilogy(t, 3 * srpy[:, i], lw=1.0, label=f"3σ {lab}")
+            axes[1].semilogy(*_envelope(t, 3 * srpy[:, i]), lw=1.0, label=f"3σ {lab}")
     axes[0].set_ylabel("attitude change [deg]")
     axes[0].set_title("attitude (yaw unwrapped), as the change from the start", fontsize=9)
     axes[0].legend(fontsize=8, ncol=3)
@@ -200,16 +253,16 @@ def navigation_solution(sol, path=None):
         axes[1].legend(fontsize=8, ncol=3)
     b = sol.gyro_bias / DPH_TO_RPS
     for i, a in enumerate("xyz"):
-        axes[2].plot(t, b[:, i], lw=1.0, label=f"gyro {a}: f(T) + b̂")
+        axes[2].plot(*_envelope(t, b[:, i]), lw=1.0, label=f"gyro {a}: f(T) + b̂")
         s = sol.sigma[:, 9 + i] / DPH_TO_RPS
         if np.isfinite(s).any():
-            axes[2].fill_between(t, b[:, i] - 3 * s, b[:, i] + 3 * s, alpha=0.15)
+            axes[2].fill_between(*_band_envelope(t, b[:, i] - 3 * s, b[:, i] + 3 * s), alpha=0.15)
     axes[2].set_ylabel("gyro bias removed [deg/h]")
     axes[2].set_title("gyro bias removed, f(T) + b̂ (bands ±3σ of b̂)", fontsize=9)
     axes[2].legend(fontsize=8, ncol=3)
     ok = np.isfinite(sol.nis)
     if ok.any():
-        axes[3].semilogy(t[ok], np.maximum(sol.nis[ok], 1e-6), ".", ms=2, label="NIS")
+        axes[3].semilogy(*_envelope(t[ok], np.maximum(sol.nis[ok], 1e-6)), ".", ms=2, label="NIS")
         dof = int(np.median(sol.nis_dof[ok]))
         lo, hi = chi2.ppf([0.025, 0.975], dof)
         axes[3].axhline(lo, color="k", lw=0.8, ls="--", label=f"95 % χ²({dof}) band")

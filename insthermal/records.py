@@ -480,8 +480,9 @@ class NavRecord:
         return sample_intervals(self.t_s, self.dt)
 
     @classmethod
-    def from_rates(cls, t_s, omega_ib_b, f_ib_b, temp_c=None, name="record", dt=None):
-        """Record from rate samples (rad/s, m/s²), see :func:`insthermal.strapdown.rates_to_increments`."""
+    def from_rates(cls, t_s, omega_ib_b, f_ib_b, temp_c=None, name="record", dt=None, overwrite=False):
+        """Record from rate samples (rad/s, m/s²), see :func:`insthermal.strapdown.rates_to_increments`
+        (``overwrite``: the rate arrays, float64 (N, 3), may be overwritten with the increments)."""
         from insthermal.strapdown import nominal_interval, rates_to_increments
 
         t = check_times(t_s, name)
@@ -498,7 +499,7 @@ class NavRecord:
                           "the rate over the interval", RecordWarning, stacklevel=3)
         w = check_array(omega_ib_b, (t.size, 3), "omega_ib_b", name)
         f = check_array(f_ib_b, (t.size, 3), "f_ib_b", name)
-        dth, dv = rates_to_increments(t, w, f, dt)
+        dth, dv = rates_to_increments(t, w, f, dt, overwrite=overwrite)
         return cls(t, dth, dv, temp_c, dt, name, tol)
 
 
@@ -547,10 +548,12 @@ def read_nav_csv(path, gyro_unit=None, accel_unit=None, increments=False, column
         raise ValueError(f"--time-format: unknown {time_format!r}; expected one of {', '.join(TIME_FORMATS)}")
     if "temperature_c" in d:
         d["temperature_c"] = to_celsius(d["temperature_c"], temperature_unit)
-    t = d["time_s"]
-    g = np.column_stack([d[c] for c in GYRO_COLUMNS])
-    a = np.column_stack([d[c] for c in ("accel_x", "accel_y", "accel_z")])
-    T = d.get("temperature_c")
+    # each column let go once stacked, and the rates overwritten by their increments: a day at 100 Hz (8.6 M rows)
+    # peaked at three times the record
+    t = d.pop("time_s")
+    T = d.pop("temperature_c", None)
+    g = np.column_stack([d.pop(c) for c in GYRO_COLUMNS])
+    a = np.column_stack([d.pop(c) for c in ("accel_x", "accel_y", "accel_z")])
     bad = ~(np.isfinite(t) & np.isfinite(g).all(1) & np.isfinite(a).all(1) & (True if T is None else np.isfinite(T)))
     if bad.any():
         idx = np.flatnonzero(bad)
@@ -560,4 +563,4 @@ def read_nav_csv(path, gyro_unit=None, accel_unit=None, increments=False, column
         return NavRecord(t, g, a, T, None, name)
     g *= gf
     a *= af
-    return NavRecord.from_rates(t, g, a, T, name)
+    return NavRecord.from_rates(t, g, a, T, name, overwrite=True)

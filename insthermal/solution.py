@@ -170,15 +170,20 @@ class NavSolution:
 
         A = [R_z R_y e₁, R_z e₂, e₃] maps Euler-angle increments to a rotation in n.
         """
-        r, p, y = self.rpy.T
-        A = np.zeros((len(self), 3, 3))
-        A[:, 0, 0], A[:, 1, 0], A[:, 2, 0] = np.cos(y) * np.cos(p), np.sin(y) * np.cos(p), -np.sin(p)
-        A[:, 0, 1], A[:, 1, 1] = -np.sin(y), np.cos(y)
-        A[:, 2, 2] = 1.0
-        with np.errstate(invalid="ignore"):
-            Ai = np.linalg.inv(A)
-            S = Ai @ self.P_att @ np.swapaxes(Ai, 1, 2)
-        return np.sqrt(np.clip(np.diagonal(S, axis1=1, axis2=2), 0, None))
+        out = np.empty((len(self), 3))
+        # a block of epochs at a time: whole, a day at 10 Hz held five (K, 3, 3) temporaries, 300 MB
+        for k0 in range(0, len(self), 65536):
+            k1 = min(len(self), k0 + 65536)
+            r, p, y = self.rpy[k0:k1].T
+            A = np.zeros((k1 - k0, 3, 3))
+            A[:, 0, 0], A[:, 1, 0], A[:, 2, 0] = np.cos(y) * np.cos(p), np.sin(y) * np.cos(p), -np.sin(p)
+            A[:, 0, 1], A[:, 1, 1] = -np.sin(y), np.cos(y)
+            A[:, 2, 2] = 1.0
+            with np.errstate(invalid="ignore"):
+                Ai = np.linalg.inv(A)
+                S = Ai @ self.P_att[k0:k1] @ np.swapaxes(Ai, 1, 2)
+            out[k0:k1] = np.sqrt(np.clip(np.diagonal(S, axis1=1, axis2=2), 0, None))
+        return out
 
     def nis_monitor(self, window=60, alpha=0.01):
         """Windows of epochs where the filter disagrees with its measurements.

@@ -372,7 +372,7 @@ def nominal_interval(t_s, name="record", tolerance=0.5):
     return dt
 
 
-def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None):
+def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None, overwrite=False):
     """Angle and velocity increments from rate samples: Δθ_k = ω_k·Δt_k, Δv_k = f_k·Δt_k.
 
     Each sample is taken as the mean over the interval that *ends* at its time stamp, so
@@ -389,6 +389,9 @@ def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None):
         Specific force, m/s².
     dt : float, optional
         Nominal interval, s (default: the median interval).
+    overwrite : bool
+        The increments may be written into the rate arrays (float64 ones are then returned, changed): a long
+        record's reader keeps one copy instead of two.
 
     Returns
     -------
@@ -406,6 +409,10 @@ def rates_to_increments(t_s, omega_ib_b, f_ib_b, dt=None):
             raise ValueError(f"rates_to_increments: `{name}` is not finite at row {int(np.flatnonzero(bad)[0])} "
                              f"(0-based) and {int(bad.sum()) - 1} more")
     d = sample_intervals(t, nominal_interval(t) if dt is None else float(dt))
+    if overwrite:
+        w *= d[:, None]
+        f *= d[:, None]
+        return w, f
     return w * d[:, None], f * d[:, None]
 
 

@@ -135,6 +135,36 @@ def test_plotting_leaves_the_backend_alone(tmp_path):
     assert type(fig).__name__ == "Figure"
 
 
+def test_a_long_series_is_drawn_as_its_envelope():
+    """A day at 10 Hz (864,001 epochs) is drawn from at most 2 × 2,000 samples: every bin's extremes in time order,
+    a NaN gap kept as a gap, a band that contains every sample's; short series are drawn whole."""
+    from insthermal.plots import _PLOT_BINS, _band_envelope, _envelope
+
+    rng = np.random.default_rng(3)
+    K = 864_001
+    t = np.arange(K) * 0.1
+    y = np.cumsum(rng.normal(size=K))
+    y[1000:50_000] = np.nan
+    y[777_777] = 1e4  # one outlier: a line thinned by striding would miss it
+    te, ye = _envelope(t, y)
+    assert te.size <= 2 * _PLOT_BINS and np.all(np.diff(te) >= 0)
+    assert np.array_equal(ye, y[np.searchsorted(t, te)], equal_nan=True)  # samples of the series itself
+    w = -(-K // _PLOT_BINS)
+    for b in range(0, K // w):
+        seg = y[b * w:(b + 1) * w]
+        kept = ye[(te >= t[b * w]) & (te < t[b * w] + w * 0.1 - 1e-9)]
+        if np.isfinite(seg).any():
+            assert np.nanmax(kept) == np.nanmax(seg) and np.nanmin(kept) == np.nanmin(seg)
+        else:
+            assert kept.size and np.isnan(kept).all()
+    tb, lo, hi = _band_envelope(t, y - 1.0, y + 1.0)
+    assert tb.size <= 2 * _PLOT_BINS and np.all(np.diff(tb) >= 0)
+    inside = np.searchsorted(tb, t, side="right") - 1  # each sample within the band drawn at its time
+    ok = np.isfinite(y)
+    assert np.all(lo[inside[ok]] <= y[ok] - 1.0) and np.all(hi[inside[ok]] >= y[ok] + 1.0)
+    assert _envelope(t[:4 * _PLOT_BINS], y[:4 * _PLOT_BINS])[0].size == 4 * _PLOT_BINS
+
+
 def test_zero_model_round_trip_and_missing_gyro_rows(csvs, tmp_path, capsys):
     """compensate twice (--force) with a zero model: time_s and every carried column byte for byte; a row with
     a missing gyro sample stays, NaN out and flagged."""

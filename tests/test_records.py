@@ -109,3 +109,43 @@ def test_allan_deviation_of_white_noise():
     # white rate noise: σ_A(τ) = σ / sqrt(τ·f_s)
     sel = (tau >= 0.1) & (tau <= 20)
     np.testing.assert_allclose(ad[sel], 2.0 / np.sqrt(tau[sel] * 100.0), rtol=0.1)
+
+
+def test_a_long_record_is_read_a_block_at_a_time_to_the_same_numbers(tmp_path, monkeypatch):
+    """The block reader (numpy's parser on 4 MB at a time into the final columns) at a block of 1,000 characters:
+    a written record comes back bit for bit, rows cut across blocks, a CRLF file and a last line without a newline
+    too; a bad field in a late block is still named by its row, as the whole-file reader names it."""
+    from insthermal import fileio
+    from insthermal.records import read_nav_csv
+
+    monkeypatch.setattr(fileio, "_BLOCK_CHARS", 1000)
+    rng = np.random.default_rng(7)
+    n = 3000
+    t = np.arange(1, n + 1) * 0.01
+    cols = {"time_s": t}
+    for a in "xyz":
+        cols[f"gyro_{a}"] = rng.normal(size=n) * 10.0
+    for a in "xyz":
+        cols[f"accel_{a}"] = rng.normal(size=n) * 1e-4 + (9.8 if a == "z" else 0.0)
+    cols["temperature_c"] = 20.0 + np.cumsum(rng.normal(size=n)) * 1e-3
+    p = tmp_path / "imu.csv"
+    fileio.write_columns_csv(p, cols)
+    text = p.read_text()
+    crlf = tmp_path / "crlf.csv"
+    crlf.write_bytes(text.replace("\n", "\r\n").rstrip("\r\n").encode())  # and no final newline
+    calls = []
+    real = fileio._read_blocks
+    monkeypatch.setattr(fileio, "_read_blocks", lambda *a: calls.append(r := real(*a)) or r)
+    for f in (p, crlf):
+        r = read_nav_csv(f, gyro_unit="deg/h")
+        assert calls[-1] is not None  # read by blocks, not the whole-file path
+        np.testing.assert_array_equal(r.t_s, t)
+        np.testing.assert_array_equal(r.temp_c, cols["temperature_c"])
+        np.testing.assert_array_equal(r.dv[:, 2], cols["accel_z"] * r.intervals())
+    lines = text.splitlines()
+    lines[2500] = lines[2500].replace(lines[2500].split(",")[3], "1.5x", 1)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(ValueError, match=r"row 2501, column gyro_z: not a number: '1.5x'"):
+        read_nav_csv(bad, gyro_unit="deg/h")
+    assert calls[-1] is None
