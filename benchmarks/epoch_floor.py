@@ -18,15 +18,13 @@ Run: ``python benchmarks/epoch_floor.py``.
 from __future__ import annotations
 
 import time
-import warnings
 
 import numpy as np
-from bench_epochs import _job
+from bench_epochs import _best, _job
 from numba import njit
 
 from insthermal.errordynamics import _transition_into
 from insthermal.kalman import _kf_predict_diag, _update_into
-from insthermal.navigate import navigate
 
 N_CALLS = 200_000
 
@@ -81,18 +79,6 @@ def parts_us():
                                       np.empty((3, n)), np.empty((3, n)), np.empty((3, 3)), np.empty((3, 3)),
                                       np.empty(3 * n, dtype=np.int64), np.empty(4, dtype=np.int64)))
     return phi, pred, upd
-
-
-def _best(rec, aids, cfg, n):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        navigate(rec, aids, None, cfg)
-        out = []
-        for _ in range(n):
-            t0 = time.perf_counter()
-            navigate(rec, aids, None, cfg)
-            out.append(time.perf_counter() - t0)
-    return min(out)
 
 
 def main():
