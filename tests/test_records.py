@@ -115,10 +115,10 @@ def test_a_long_record_is_read_a_block_at_a_time_to_the_same_numbers(tmp_path, m
     """The block reader (numpy's parser on 4 MB at a time into the final columns) at a block of 1,000 characters:
     a written record comes back bit for bit, rows cut across blocks, a CRLF file and a last line without a newline
     too; a bad field in a late block is still named by its row, as the whole-file reader names it."""
-    from insthermal import fileio
+    from insthermal import csvread, fileio
     from insthermal.records import read_nav_csv
 
-    monkeypatch.setattr(fileio, "_BLOCK_CHARS", 1000)
+    monkeypatch.setattr(csvread, "_BLOCK_CHARS", 1000)
     rng = np.random.default_rng(7)
     n = 3000
     t = np.arange(1, n + 1) * 0.01
@@ -134,8 +134,8 @@ def test_a_long_record_is_read_a_block_at_a_time_to_the_same_numbers(tmp_path, m
     crlf = tmp_path / "crlf.csv"
     crlf.write_bytes(text.replace("\n", "\r\n").rstrip("\r\n").encode())  # and no final newline
     calls = []
-    real = fileio._read_blocks
-    monkeypatch.setattr(fileio, "_read_blocks", lambda *a: calls.append(r := real(*a)) or r)
+    real = csvread._read_blocks
+    monkeypatch.setattr(csvread, "_read_blocks", lambda *a: calls.append(r := real(*a)) or r)
     for f in (p, crlf):
         r = read_nav_csv(f, gyro_unit="deg/h")
         assert calls[-1] is not None  # read by blocks, not the whole-file path
