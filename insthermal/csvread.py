@@ -73,11 +73,10 @@ def _shown(text, n=40):
 
 @njit(cache=True)
 def _count_block(b, want, skip, state):
-    """Commas per line over the bytes ``b``; ``state`` = [line, commas and length of the line so far(, the
-    non-blank lines after the first ``skip``)] carried between blocks. True at the first line after the first
+    """Commas per line over the bytes ``b``; ``state`` = [line, commas and length of the line so far, the
+    non-blank lines after the first ``skip``] carried between blocks. True at the first line after the first
     ``skip`` with other than ``want`` commas (a blank line has none and passes)."""
-    line, commas, length = state[0], state[1], state[2]
-    rows = state[3] if state.shape[0] > 3 else 0
+    line, commas, length, rows = state[0], state[1], state[2], state[3]
     for x in b:
         if x == 10:
             if line >= skip and commas != want and length > 1:
@@ -91,40 +90,27 @@ def _count_block(b, want, skip, state):
             length += 1
             if x == 44:
                 commas += 1
-    state[0], state[1], state[2] = line, commas, length
-    if state.shape[0] > 3:
-        state[3] = rows
+    state[0], state[1], state[2], state[3] = line, commas, length, rows
     return False
 
 
 def _data_lines(path, nfield, skip):
-    """One compiled pass over the bytes (:func:`_field_counts_differ`'s): whether a line after the first ``skip``
-    has other than ``nfield`` − 1 commas, and the number of lines after them that are not blank (the rows numpy's
-    reader returns, where none differs)."""
+    """Whether a line after the first ``skip`` (the comments and the header) has other than ``nfield`` − 1 commas,
+    and the number of lines after them that are not blank (the rows numpy's reader returns, where none differs).
+
+    numpy's reader takes the columns it is asked for and ignores a row's extra fields: a decimal comma ("1,5") was
+    read as 1, silently. This counts commas per line, compiled, over 16 MB blocks (about 1 ns a byte); a quoted
+    comma or a line of blanks counts too, so a True sends the file to the exact, slow scan
+    (:func:`_locate_bad_field`), which decides. Returns (differs, rows), rows −1 where a line differs.
+    """
     state = np.zeros(4, dtype=np.int64)
     with open(path, "rb") as f:
         while blk := f.read(1 << 24):
             if _count_block(np.frombuffer(blk, dtype=np.uint8), nfield - 1, skip, state):
                 return True, -1
+    # the last line, without a newline
     last = state[0] >= skip and state[2] > 1
     return bool(last and state[1] != nfield - 1), int(state[3] + last)
-
-
-def _field_counts_differ(path, nfield, skip):
-    """Whether a line after the first ``skip`` (the comments and the header) has other than ``nfield`` − 1 commas.
-
-    numpy's reader takes the columns it is asked for and ignores a row's extra fields: a decimal comma ("1,5") was
-    read as 1, silently. This counts commas per line, compiled, over 16 MB blocks (about 1 ns a byte); a quoted
-    comma or a line of blanks counts too, so a True sends the file to the exact, slow scan
-    (:func:`_locate_bad_field`), which decides.
-    """
-    state = np.zeros(3, dtype=np.int64)
-    with open(path, "rb") as f:
-        while blk := f.read(1 << 24):
-            if _count_block(np.frombuffer(blk, dtype=np.uint8), nfield - 1, skip, state):
-                return True
-    # the last line, without a newline
-    return bool(state[0] >= skip and state[2] > 1 and state[1] != nfield - 1)
 
 
 def _locate_bad_field(path, header, cols, name):
@@ -197,8 +183,10 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
             raise ValueError(f"{name}: missing column(s) {', '.join(missing)}; found {', '.join(header)}")
         cols = list(required) + [c for c in optional if c in header]
         use = [header.index(c) for c in cols]
+        # one compiled pass: the field counts the whole-file path checks, the rows the block reader allocates
+        differs, n = _data_lines(path, len(header), len(preamble) + 1)
         start = fh.tell()
-        a = _read_blocks(path, fh, use, len(header), len(preamble) + 1)
+        a = None if differs or n <= 0 else _read_blocks(fh, use, n)
         if a is not None:
             data = {c: a[i] for i, c in enumerate(cols)}
             return header, data, _carried(path, name, header, cols) if carry else {}
@@ -224,7 +212,7 @@ def read_table_csv(path, required, optional=(), carry=False, name=None, columns=
                 raise ValueError(_locate_bad_field(path, header, cols, name) or f"{name}: {e}") from None
     if a.shape[0] == 0:
         raise ValueError(f"{name}: no data rows")
-    if _field_counts_differ(path, len(header), len(preamble) + 1):
+    if differs:
         bad = _locate_bad_field(path, header, cols, name)
         if bad:
             raise ValueError(bad)
@@ -248,19 +236,16 @@ _BLOCK_CHARS = 1 << 22
 """Characters :func:`_read_blocks` parses at a time (4 MB)."""
 
 
-def _read_blocks(path, fh, use, nfield, skip):
-    """The numeric columns ``use`` of a clean file, a block at a time into their final arrays, or None.
+def _read_blocks(fh, use, n):
+    """The numeric columns ``use`` of a clean file of ``n`` rows (:func:`_data_lines`: no line of another field
+    count), a block at a time into their final arrays, or None.
 
     numpy's reader on the whole file held its growing (N, k) array and then a copy per column: 2.5 times the
-    record (a day at 100 Hz, 1.3 GB of text, peaked at 1.8 GB). Here one compiled pass counts the rows (and checks
-    every line's fields, as :func:`_field_counts_differ`), the columns are allocated once and each 4 MB of text is
-    parsed by numpy's reader into them. A file with anything else — a line of other field count, an empty or
-    non-numeric field, a blank line of spaces — returns None: the whole-file path reads it and names its errors.
-    ``fh`` is positioned after the header; it is left anywhere (the caller seeks back).
+    record (a day at 100 Hz, 1.3 GB of text, peaked at 1.8 GB). Here the columns are allocated once and each 4 MB
+    of text is parsed by numpy's reader into them. A file with anything else — an empty or non-numeric field, a
+    row count other than ``n`` — returns None: the whole-file path reads it and names its errors. ``fh`` is
+    positioned after the header; it is left anywhere (the caller seeks back).
     """
-    differs, n = _data_lines(path, nfield, skip)
-    if differs or n <= 0:
-        return None
     out = [np.empty(n) for _ in use]
     r, rest = 0, ""
     with warnings.catch_warnings():

@@ -18,7 +18,6 @@ from insthermal.csvread import (  # noqa: F401  (re-exported: the reader lived h
     _count_block,
     _csv_rows,
     _data_lines,
-    _field_counts_differ,
     _locate_bad_field,
     _open_text,
     _parse_header,
