@@ -16,7 +16,7 @@ from numba import njit
 
 from insthermal import earth
 from insthermal.diagnostics import SMALL_ANGLE_SIGMA
-from insthermal.rotation import rotvec_to_quat_s
+from insthermal.rotation import quat_to_dcm_s, rotvec_to_quat_s
 
 __all__ = ["error_dynamics", "at_rest", "rest_corrected"]
 
@@ -209,10 +209,7 @@ def rest_corrected(R, rest, psi0, psi1, psi2):
         return
     # in scalars, column by column: this runs at every still update, where three small arrays cost more than the
     # product
-    w, a, b, c = rotvec_to_quat_s(-psi0, -psi1, -psi2)
-    d00, d01, d02 = w * w + a * a - b * b - c * c, 2.0 * (a * b - w * c), 2.0 * (a * c + w * b)
-    d10, d11, d12 = 2.0 * (a * b + w * c), w * w - a * a + b * b - c * c, 2.0 * (b * c - w * a)
-    d20, d21, d22 = 2.0 * (a * c - w * b), 2.0 * (b * c + w * a), w * w - a * a - b * b + c * c
+    d00, d01, d02, d10, d11, d12, d20, d21, d22 = quat_to_dcm_s(*rotvec_to_quat_s(-psi0, -psi1, -psi2))
     for j in range(3):
         r0, r1, r2 = R[0, j], R[1, j], R[2, j]
         R[0, j] = d00 * r0 + d01 * r1 + d02 * r2

@@ -108,18 +108,18 @@ def quat_to_rotvec_1(q):
 @njit(cache=True)
 def quat_to_dcm_1(q):
     """DCM of a unit quaternion (q_nb → C_nb)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
     c = np.empty((3, 3))
-    c[0, 0] = w * w + x * x - y * y - z * z
-    c[0, 1] = 2.0 * (x * y - w * z)
-    c[0, 2] = 2.0 * (x * z + w * y)
-    c[1, 0] = 2.0 * (x * y + w * z)
-    c[1, 1] = w * w - x * x + y * y - z * z
-    c[1, 2] = 2.0 * (y * z - w * x)
-    c[2, 0] = 2.0 * (x * z - w * y)
-    c[2, 1] = 2.0 * (y * z + w * x)
-    c[2, 2] = w * w - x * x - y * y + z * z
+    (c[0, 0], c[0, 1], c[0, 2], c[1, 0], c[1, 1], c[1, 2], c[2, 0], c[2, 1],
+     c[2, 2]) = quat_to_dcm_s(q[0], q[1], q[2], q[3])
     return c
+
+
+@njit(cache=True)
+def quat_to_dcm_s(w, x, y, z):
+    """:func:`quat_to_dcm_1` in scalars (no array: for per-update loops), its nine entries row by row."""
+    return (w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z)
 
 
 @njit(cache=True)
