@@ -215,8 +215,8 @@ def _band_envelope(t, lo, hi, bins=_PLOT_BINS):
     K = t.shape[0]
     if K <= 4 * bins:
         return t, lo, hi
-    edges = np.linspace(0, K, bins + 1).astype(int)
-    a, b = edges[:-1], edges[1:] - 1
+    a = np.arange(0, K, -(-K // bins))  # the runs of _envelope: the line and its band are cut alike
+    b = np.r_[a[1:], K] - 1
     with np.errstate(invalid="ignore"):
         lo_b = np.fmin.reduceat(lo, a)
         hi_b = np.fmax.reduceat(hi, a)
